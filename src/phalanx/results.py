@@ -1,0 +1,137 @@
+"""Simulation results: recorded arrays, the trajectory CSV, and the per-robot summary."""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["FIELDS", "LEADER_FIELDS", "Result", "read_trajectory_csv", "summary_rows",
+           "format_summary"]
+
+#: Per-robot recorded fields, in the column order of trajectory.csv (after t and robot).
+#: Poses in m and rad (theta and theta_ref integrated, not wrapped; e_theta wrapped to
+#: (-pi, pi]); v, v_ref in m/s; omega, omega_ref in rad/s (v, omega: commanded, after
+#: saturation; v_ref, omega_ref: the virtual robot's v_f and omega_f); V from eq. (13).
+FIELDS = ("x", "y", "theta", "x_ref", "y_ref", "theta_ref", "v", "omega", "v_ref",
+          "omega_ref", "e_x", "e_y", "e_theta", "V")
+#: Virtual-leader fields recorded alongside.
+LEADER_FIELDS = ("x", "y", "theta", "v", "omega")
+
+SETTLE_BAND = 1e-3  # m, the summary's "stays under 1 mm"
+
+
+@dataclass(frozen=True)
+class Result:
+    """Recorded run.
+
+    t : (T,) record times, s.
+    names : the N robot names.
+    data : field name (see :data:`FIELDS`) -> array shaped (T, N).
+    leader : field name (see :data:`LEADER_FIELDS`) -> the virtual leader, shaped (T,).
+    scenario : the :class:`~phalanx.scenarios.Scenario` that was run (None if read back
+        from a CSV).
+    mode : "zoh" or "continuous".
+    """
+
+    t: np.ndarray
+    names: tuple
+    data: dict
+    leader: dict = field(default_factory=dict)
+    scenario: object = None
+    mode: str = "zoh"
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.data[name]
+
+    @property
+    def position_error(self) -> np.ndarray:
+        """Distance from each robot to its virtual robot, (T, N), m."""
+        return np.hypot(self.data["e_x"], self.data["e_y"])
+
+    def index(self, robot: str) -> int:
+        try:
+            return self.names.index(robot)
+        except ValueError:
+            raise ValueError(f"robot: no robot named {robot!r}; robots: "
+                             f"{', '.join(self.names)}") from None
+
+    def robot(self, name: str) -> dict:
+        """All fields of one robot, each shaped (T,)."""
+        i = self.index(name)
+        return {k: v[:, i] for k, v in self.data.items()}
+
+    def to_csv(self, path) -> None:
+        """Write trajectory.csv: long format, one row per robot per recorded time, columns
+        ``t,robot,`` + :data:`FIELDS`."""
+        T, N = len(self.t), len(self.names)
+        cols = [np.repeat(self.t, N)] + [self.data[f].reshape(T * N) for f in FIELDS]
+        block = np.column_stack(cols)
+        robots = np.tile(np.array(self.names, dtype=object), T)
+        buf = io.StringIO()
+        buf.write(",".join(("t", "robot") + FIELDS) + "\n")
+        for name, row in zip(robots, block.tolist(), strict=True):
+            buf.write(f"{row[0]!r},{name},{','.join(map(repr, row[1:]))}\n")
+        Path(path).write_text(buf.getvalue(), encoding="utf-8")
+
+    def leader_to_csv(self, path) -> None:
+        """Write the virtual leader (leader.csv): ``t`` + :data:`LEADER_FIELDS`."""
+        cols = np.column_stack([self.t] + [self.leader[f] for f in LEADER_FIELDS])
+        np.savetxt(path, cols, delimiter=",", header=",".join(("t",) + LEADER_FIELDS),
+                   comments="", fmt="%.17g")
+
+
+def read_trajectory_csv(path) -> Result:
+    """Read a trajectory.csv written by :meth:`Result.to_csv` back into a Result."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        reader = csv.reader(fh)
+        header = next(reader)
+        if tuple(header) != ("t", "robot") + FIELDS:
+            raise ValueError(f"{path}: not a phalanx trajectory.csv (unexpected columns)")
+        rows = list(reader)
+    names = tuple(dict.fromkeys(r[1] for r in rows))
+    N = len(names)
+    T = len(rows) // N
+    nums = np.array([[r[0]] + r[2:] for r in rows], dtype=float).reshape(T, N, -1)
+    data = {f: nums[:, :, j + 1].copy() for j, f in enumerate(FIELDS)}
+    return Result(t=nums[:, 0, 0].copy(), names=names, data=data)
+
+
+def summary_rows(result: Result, band: float = SETTLE_BAND) -> list[dict]:
+    """Per robot: initial and final position error (m), max |omega| (rad/s), and the time (s)
+    after which the position error stays below ``band`` (None if it never does)."""
+    err = result.position_error
+    rows = []
+    for i, name in enumerate(result.names):
+        outside = np.flatnonzero(err[:, i] >= band)
+        if outside.size == 0:
+            settle = float(result.t[0])
+        elif outside[-1] == len(result.t) - 1:
+            settle = None
+        else:
+            settle = float(result.t[outside[-1] + 1])
+        rows.append({"robot": name, "initial_error": float(err[0, i]),
+                     "final_error": float(err[-1, i]),
+                     "max_abs_omega": float(np.max(np.abs(result.data["omega"][:, i]))),
+                     "settle_time": settle})
+    return rows
+
+
+def format_summary(rows: list[dict], band: float = SETTLE_BAND) -> str:
+    """The summary rows as a plain-text table."""
+    head = ("robot", "initial err (m)", "final err (m)", "max |omega| (rad/s)",
+            f"settled < {band * 1e3:g} mm (s)")
+    body = [(r["robot"], f"{r['initial_error']:.4g}", f"{r['final_error']:.3g}",
+             f"{r['max_abs_omega']:.4g}",
+             "never" if r["settle_time"] is None else f"{r['settle_time']:.2f}")
+            for r in rows]
+    widths = [max(len(h), *(len(b[j]) for b in body)) for j, h in enumerate(head)]
+    lines = ["  ".join(h.ljust(w) if j == 0 else h.rjust(w)
+                       for j, (h, w) in enumerate(zip(head, widths, strict=True)))]
+    for b in body:
+        lines.append("  ".join(c.ljust(w) if j == 0 else c.rjust(w)
+                               for j, (c, w) in enumerate(zip(b, widths, strict=True))))
+    return "\n".join(lines)

@@ -1,0 +1,245 @@
+"""Read scenario files (TOML) into validated :class:`~phalanx.scenarios.schema.Scenario` objects.
+
+The built-in scenarios are TOML files shipped in ``phalanx/scenarios/builtin`` and read by the
+same loader.  Unknown and missing keys, wrong types and invalid values all raise
+:class:`ScenarioError` with the file, the line, the key path and the allowed values.
+"""
+
+from __future__ import annotations
+
+import difflib
+import re
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+from .schema import (
+    Gains,
+    LeaderSpec,
+    Limits,
+    RobotSpec,
+    Scenario,
+    ScenarioError,
+    SimulationConfig,
+)
+
+__all__ = ["load_scenario", "parse_scenario", "builtin_names", "builtin_path", "locate"]
+
+# Allowed keys of each table, with a short description of the allowed values.
+TOP_KEYS = {"name": "string", "description": "string", "simulation": "table",
+            "controller": "table", "limits": "table", "leader": "table",
+            "robots": "array of tables"}
+SIMULATION_KEYS = {"t_end": "number > 0 (s)", "dt": "number > 0 (s)",
+                   "record_dt": "number > 0 (s)", "mode": "'zoh' or 'continuous'"}
+CONTROLLER_KEYS = {"k_x": "number > 0", "k_y": "number > 0", "k_theta": "number > 0"}
+LIMITS_KEYS = {"v_max": "number > 0 (m/s)", "omega_max": "number > 0 (rad/s)"}
+LEADER_KEYS = {"start": "[x, y, theta] (m, m, rad)", "repeat": "true or false",
+               "segments": "array of {duration, v, omega}"}
+SEGMENT_KEYS = {"duration": "number > 0 (s)", "v": "number (m/s)", "omega": "number (rad/s)"}
+ROBOT_KEYS = {"name": "string", "offset": "[l_x, l_y] (m)", "start": "[x, y, theta] (m, m, rad)"}
+
+
+def builtin_names() -> list[str]:
+    """Names of the scenarios shipped with phalanx."""
+    folder = resources.files("phalanx.scenarios") / "builtin"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def builtin_path(name: str):
+    """The shipped file of built-in scenario ``name``."""
+    return resources.files("phalanx.scenarios") / "builtin" / f"{name}.toml"
+
+
+def load_scenario(source) -> Scenario:
+    """Load a scenario from a TOML file path, or by the name of a built-in scenario."""
+    path = Path(source)
+    if path.suffix != ".toml" and not path.exists():
+        if str(source) in builtin_names():
+            ref = builtin_path(str(source))
+            return parse_scenario(ref.read_text(encoding="utf-8"), file=f"{source}.toml",
+                                  stem=str(source))
+        raise ScenarioError(
+            f"no scenario file and no built-in scenario named {str(source)!r}; "
+            f"built-in scenarios: {', '.join(builtin_names())}")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(f"cannot read scenario file: {exc.strerror or exc}",
+                            file=str(path)) from None
+    return parse_scenario(text, file=str(path), stem=path.stem)
+
+
+def parse_scenario(text: str, file: str = "<string>", stem: str = "scenario") -> Scenario:
+    """Parse the TOML ``text`` of a scenario; ``file`` is used in error messages."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        msg = str(exc)
+        m = re.search(r"\(at line (\d+), column \d+\)", msg)
+        line = int(m.group(1)) if m else None
+        msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", msg) if m else msg
+        raise ScenarioError(f"invalid TOML: {msg}", file=file, line=line) from None
+    try:
+        return _build(data, stem, file)
+    except ScenarioError as err:
+        line = locate(text, err.key) if err.key else None
+        raise ScenarioError(err.message, err.key, file, line) from None
+
+
+# -- building ------------------------------------------------------------------------------
+
+def _check_keys(table, allowed: dict, path: str, required=()):
+    if not isinstance(table, dict):
+        raise ScenarioError(f"expected a table, got {type(table).__name__}", path or None)
+    for key in table:
+        if key not in allowed:
+            close = difflib.get_close_matches(key, list(allowed), n=1, cutoff=0.6)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise ScenarioError(f"unknown key; {hint}allowed keys: {', '.join(allowed)}",
+                                f"{path}.{key}" if path else key)
+    for key in required:
+        if key not in table:
+            raise ScenarioError(f"missing required key ({allowed[key]})",
+                                f"{path}.{key}" if path else key)
+
+
+def _string(key, value) -> str:
+    if not isinstance(value, str):
+        raise ScenarioError(f"expected a string, got {type(value).__name__} {value!r}", key)
+    return value
+
+
+def _within(prefix: str, build, *args, **kwargs):
+    try:
+        return build(*args, **kwargs)
+    except ScenarioError as err:
+        raise err.within(prefix) from None
+    except TypeError as err:  # e.g. a segment given as a list of the wrong length
+        raise ScenarioError(f"invalid value ({err})", prefix) from None
+
+
+def _build(data: dict, stem: str, file: str) -> Scenario:
+    _check_keys(data, TOP_KEYS, "", required=("simulation", "leader", "robots"))
+    name = _string("name", data.get("name", stem))
+    description = _string("description", data.get("description", ""))
+
+    sim = data["simulation"]
+    _check_keys(sim, SIMULATION_KEYS, "simulation", required=("t_end",))
+    simulation = _within("simulation", SimulationConfig, **sim)
+
+    ctrl = data.get("controller", {})
+    _check_keys(ctrl, CONTROLLER_KEYS, "controller")
+    controller = _within("controller", Gains, **ctrl)
+
+    limits = None
+    if "limits" in data:
+        _check_keys(data["limits"], LIMITS_KEYS, "limits")
+        limits = _within("limits", Limits, **data["limits"])
+
+    lead = data["leader"]
+    _check_keys(lead, LEADER_KEYS, "leader", required=("segments",))
+    segs = lead["segments"]
+    if not isinstance(segs, list):
+        raise ScenarioError("expected an array of {duration, v, omega} tables",
+                            "leader.segments")
+    for i, seg in enumerate(segs):
+        _check_keys(seg, SEGMENT_KEYS, f"leader.segments[{i}]",
+                    required=("duration", "v", "omega"))
+    leader = _within("leader", LeaderSpec,
+                     segments=[(s["duration"], s["v"], s["omega"]) for s in segs],
+                     **{k: v for k, v in lead.items() if k != "segments"})
+
+    robots_data = data["robots"]
+    if not isinstance(robots_data, list):
+        raise ScenarioError("expected an array of tables ([[robots]])", "robots")
+    robots = []
+    for i, rob in enumerate(robots_data):
+        _check_keys(rob, ROBOT_KEYS, f"robots[{i}]", required=("offset",))
+        kwargs = dict(rob)
+        kwargs.setdefault("name", f"r{i}")
+        robots.append(_within(f"robots[{i}]", RobotSpec, **kwargs))
+
+    return Scenario(simulation=simulation, leader=leader, robots=tuple(robots),
+                    controller=controller, limits=limits, name=name,
+                    description=description, source=file)
+
+
+# -- locating keys in the text -------------------------------------------------------------
+
+_TOKEN = re.compile(r"([A-Za-z0-9_-]+)|\[(\d+)\]")
+
+
+def _path_tokens(key: str) -> tuple:
+    return tuple(m.group(1) if m.group(1) is not None else int(m.group(2))
+                 for m in _TOKEN.finditer(key))
+
+
+def _strip_comment(line: str) -> str:
+    quote = None
+    for i, ch in enumerate(line):
+        if quote:
+            if ch == quote:
+                quote = None
+        elif ch in "\"'":
+            quote = ch
+        elif ch == "#":
+            return line[:i]
+    return line
+
+
+def locate(text: str, key: str) -> int | None:
+    """Best-effort 1-based line of the key path ``key`` (e.g. ``robots[1].offset`` or
+    ``leader.segments[0].v``) in TOML ``text``: the line of the longest prefix of the path
+    that can be found, or None."""
+    want = _path_tokens(key)
+    best, best_len = None, 0
+    table: tuple = ()
+    counts: dict = {}
+    array_key, depth, elem = None, 0, -1
+
+    def consider(path, lineno):
+        nonlocal best, best_len
+        n = len(path)
+        if n > best_len and want[:n] == path:
+            best, best_len = lineno, n
+
+    def scan_array(chunk, path, lineno):
+        """Track brackets of an array of inline tables; count its elements."""
+        nonlocal depth, elem
+        for i, ch in enumerate(chunk):
+            if ch == "{" and depth == 1:
+                elem += 1
+                consider(path + (elem,), lineno)
+                for km in re.finditer(r"([A-Za-z0-9_-]+)\s*=", chunk[i:]):
+                    consider(path + (elem, km.group(1)), lineno)
+            depth += (ch in "[{") - (ch in "]}")
+
+    for lineno, raw in enumerate(text.splitlines(), 1):
+        line = _strip_comment(raw)
+        if array_key is not None:  # inside a multi-line array
+            scan_array(line, array_key, lineno)
+            if depth <= 0:
+                array_key = None
+            continue
+        m = re.match(r"\s*\[\[\s*([A-Za-z0-9_.-]+)\s*\]\]", line)
+        if m:
+            name = tuple(m.group(1).split("."))
+            counts[name] = counts.get(name, -1) + 1
+            table = name + (counts[name],)
+            consider(table, lineno)
+            continue
+        m = re.match(r"\s*\[\s*([A-Za-z0-9_.-]+)\s*\]", line)
+        if m:
+            table = tuple(m.group(1).split("."))
+            consider(table, lineno)
+            continue
+        m = re.match(r"\s*([A-Za-z0-9_.-]+)\s*=\s*(.*)", line)
+        if m:
+            path = table + tuple(m.group(1).split("."))
+            consider(path, lineno)
+            if m.group(2).startswith("["):
+                depth, elem = 0, -1
+                scan_array(m.group(2), path, lineno)
+                if depth > 0:
+                    array_key = path
+    return best

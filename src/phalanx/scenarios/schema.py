@@ -1,0 +1,258 @@
+"""Scenario configuration: frozen dataclasses that validate themselves.
+
+Every value is checked when a dataclass is built, from a TOML file or from Python, so an
+invalid scenario cannot exist.  A bad value raises :class:`ScenarioError` (a ``ValueError``)
+that names the key and the allowed values; the loader adds the file and line.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from numbers import Real
+
+import numpy as np
+
+__all__ = [
+    "ScenarioError",
+    "SimulationConfig",
+    "Gains",
+    "Limits",
+    "LeaderSpec",
+    "RobotSpec",
+    "Scenario",
+    "MODES",
+]
+
+MODES = ("zoh", "continuous")
+
+
+class ScenarioError(ValueError):
+    """An invalid scenario value: names the file, line and key path where known."""
+
+    def __init__(self, message: str, key: str | None = None, file=None, line: int | None = None):
+        self.message, self.key, self.file, self.line = message, key, file, line
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        where = ""
+        if self.file is not None:
+            where = f"{self.file}:{self.line}: " if self.line else f"{self.file}: "
+        key = f"{self.key}: " if self.key else ""
+        return f"{where}{key}{self.message}"
+
+    def within(self, prefix: str) -> ScenarioError:
+        """The same error with ``prefix`` put before its key path."""
+        if not self.key:
+            key = prefix
+        else:
+            key = prefix + ("" if self.key.startswith("[") else ".") + self.key
+        return ScenarioError(self.message, key, self.file, self.line)
+
+
+def number(key: str, value, unit: str = "", *, positive: bool = False) -> float:
+    """``value`` as a finite float, else a ScenarioError naming ``key``."""
+    what = "a positive number" if positive else "a finite number"
+    suffix = f" ({unit})" if unit else ""
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise ScenarioError(f"expected {what}{suffix}, got {type(value).__name__} {value!r}", key)
+    value = float(value)
+    if not math.isfinite(value):
+        raise ScenarioError(f"expected {what}{suffix}, got {value!r}", key)
+    if positive and value <= 0:
+        raise ScenarioError(f"must be > 0{suffix}, got {value!r}", key)
+    return value
+
+
+def vector(key: str, value, length: int, names: str) -> tuple[float, ...]:
+    """``value`` as a tuple of ``length`` finite floats, else a ScenarioError."""
+    if isinstance(value, str) or not hasattr(value, "__len__") or len(value) != length:
+        got = f"{len(value)} values" if hasattr(value, "__len__") and not isinstance(
+            value, str) else f"{type(value).__name__} {value!r}"
+        raise ScenarioError(f"expected [{names}] ({length} numbers), got {got}", key)
+    return tuple(number(f"{key}[{i}]", v) for i, v in enumerate(value))
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """Time settings.  t_end, dt and record_dt in s; record_dt defaults to dt and must be a
+    whole multiple of it.  mode: "zoh" (sampled control, exact plant step) or "continuous"."""
+
+    t_end: float
+    dt: float = 0.01
+    record_dt: float | None = None
+    mode: str = "zoh"
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        set_(self, "t_end", number("t_end", self.t_end, "s", positive=True))
+        set_(self, "dt", number("dt", self.dt, "s", positive=True))
+        rec = self.dt if self.record_dt is None else number(
+            "record_dt", self.record_dt, "s", positive=True)
+        ratio = rec / self.dt
+        if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+            raise ScenarioError(
+                f"must be a whole multiple of dt ({self.dt!r} s), got {rec!r}", "record_dt")
+        set_(self, "record_dt", rec)
+        if self.mode not in MODES:
+            raise ScenarioError(
+                f"must be one of {', '.join(map(repr, MODES))}, got {self.mode!r}", "mode")
+
+    @property
+    def record_every(self) -> int:
+        """Number of control steps between recorded samples."""
+        return int(round(self.record_dt / self.dt))
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Gains of eqs. (11) and (15): k_x (1/s), k_y (1/m^2), k_theta (1/s), all > 0.
+    Defaults are the paper's section IV values."""
+
+    k_x: float = 1.0
+    k_y: float = 1.0
+    k_theta: float = 10.0
+
+    def __post_init__(self):
+        for name in ("k_x", "k_y", "k_theta"):
+            object.__setattr__(self, name, number(name, getattr(self, name), positive=True))
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Velocity limits of eq. (3): v_max (m/s) and omega_max (rad/s), > 0; inf = no limit."""
+
+    v_max: float = math.inf
+    omega_max: float = math.inf
+
+    def __post_init__(self):
+        for name in ("v_max", "omega_max"):
+            value = getattr(self, name)
+            if value != math.inf:
+                value = number(name, value, "m/s" if name == "v_max" else "rad/s",
+                               positive=True)
+            object.__setattr__(self, name, float(value))
+
+
+@dataclass(frozen=True)
+class LeaderSpec:
+    """The virtual leader: start pose (x m, y m, theta rad), a list of segments, repeat."""
+
+    segments: tuple
+    start: tuple = (0.0, 0.0, 0.0)
+    repeat: bool = False
+
+    def __post_init__(self):
+        from ..references import Segment
+
+        object.__setattr__(self, "start", vector("start", self.start, 3, "x, y, theta"))
+        if isinstance(self.segments, str | bytes) or not hasattr(self.segments, "__iter__"):
+            raise ScenarioError("expected a list of segments", "segments")
+        segs = []
+        for i, seg in enumerate(self.segments):
+            key = f"segments[{i}]"
+            if not isinstance(seg, Segment):
+                seg = Segment(*seg)
+            segs.append(Segment(number(f"{key}.duration", seg.duration, "s", positive=True),
+                                number(f"{key}.v", seg.v, "m/s"),
+                                number(f"{key}.omega", seg.omega, "rad/s")))
+        if not segs:
+            raise ScenarioError("expected at least one segment", "segments")
+        object.__setattr__(self, "segments", tuple(segs))
+        if not isinstance(self.repeat, bool):
+            raise ScenarioError(f"expected true or false, got {self.repeat!r}", "repeat")
+
+    def reference(self):
+        """The :class:`~phalanx.references.SegmentsReference` this spec describes."""
+        from ..references import SegmentsReference
+
+        return SegmentsReference(self.start, self.segments, self.repeat)
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """One robot: name, offset (l_x, l_y) in m in the virtual leader's frame, and start pose
+    (x m, y m, theta rad); ``start=None`` puts it exactly on its virtual robot at t = 0."""
+
+    name: str
+    offset: tuple = (0.0, 0.0)
+    start: tuple | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise ScenarioError(f"expected a non-empty string, got {self.name!r}", "name")
+        if any(c in self.name for c in ',"\n'):
+            raise ScenarioError(f"must not contain commas, quotes or newlines: {self.name!r}",
+                                "name")
+        object.__setattr__(self, "offset", vector("offset", self.offset, 2, "l_x, l_y"))
+        if self.start is not None:
+            object.__setattr__(self, "start", vector("start", self.start, 3, "x, y, theta"))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete, validated scenario.  Build it from a file with
+    :func:`phalanx.load_scenario`, or directly; change it with :meth:`replace` or
+    :meth:`with_simulation`."""
+
+    simulation: SimulationConfig
+    leader: LeaderSpec
+    robots: tuple
+    controller: Gains = field(default_factory=Gains)
+    limits: Limits | None = None
+    name: str = "scenario"
+    description: str = ""
+    source: str | None = None
+
+    def __post_init__(self):
+        robots = tuple(self.robots)
+        if not robots:
+            raise ScenarioError("expected at least one robot", "robots")
+        seen = {}
+        for i, r in enumerate(robots):
+            if r.name in seen:
+                raise ScenarioError(
+                    f"duplicate robot name {r.name!r} (also robots[{seen[r.name]}])",
+                    f"robots[{i}].name")
+            seen[r.name] = i
+        object.__setattr__(self, "robots", robots)
+
+    # -- derived arrays -------------------------------------------------------------------
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(r.name for r in self.robots)
+
+    @property
+    def n_robots(self) -> int:
+        return len(self.robots)
+
+    def offsets(self) -> tuple[np.ndarray, np.ndarray]:
+        """(l_x, l_y), each shaped (N,), m."""
+        off = np.array([r.offset for r in self.robots], dtype=float)
+        return off[:, 0].copy(), off[:, 1].copy()
+
+    def limit_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """(v_max, omega_max), each shaped (N,); inf where unlimited."""
+        lim = self.limits or Limits()
+        n = self.n_robots
+        return np.full(n, lim.v_max), np.full(n, lim.omega_max)
+
+    def gain_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(k_x, k_y, k_theta), each shaped (N,)."""
+        g, n = self.controller, self.n_robots
+        return np.full(n, g.k_x), np.full(n, g.k_y), np.full(n, g.k_theta)
+
+    def reference(self):
+        return self.leader.reference()
+
+    def replace(self, **changes) -> Scenario:
+        return replace(self, **changes)
+
+    def with_simulation(self, **changes) -> Scenario:
+        """A copy with simulation settings changed (``None`` values are ignored)."""
+        changes = {k: v for k, v in changes.items() if v is not None}
+        if "dt" in changes and "record_dt" not in changes:
+            rec = self.simulation.record_dt
+            if abs(rec - self.simulation.dt) <= 1e-12 * rec:  # record_dt followed dt
+                changes["record_dt"] = None
+        return replace(self, simulation=replace(self.simulation, **changes))
