@@ -88,5 +88,8 @@ def lyapunov_rate(e_x, e_y, e_theta, v, omega, v_f, omega_f, k_y):
 
 
 def lyapunov_rate_closed_loop(e_x, e_theta, k_x, k_theta):
-    """dV/dt of the closed loop (10), (11), (15), eq. (16): ``-k_x e_x^2 - k_theta sin^2 e_theta``."""
+    """dV/dt of the closed loop (10), (11), (15), eq. (16).
+
+    ``Vdot = -k_x e_x^2 - k_theta sin^2 e_theta <= 0``.
+    """
     return -k_x * e_x * e_x - k_theta * np.sin(e_theta) ** 2

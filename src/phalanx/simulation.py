@@ -19,9 +19,9 @@ taken as its left limit (the motion that ends there).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
-from scipy.integrate import solve_ivp
 from tqdm.auto import tqdm
 
 from .control import lyapunov, tracking_error, tracking_law
@@ -57,8 +57,9 @@ class LoopParams:
         v_max, omega_max = scenario.limit_arrays()
         return cls(l_x, l_y, k_x, k_y, k_theta, v_max, omega_max)
 
-    @property
+    @cached_property
     def saturates(self) -> bool:
+        """Whether any limit is finite (else eq. (3) is the identity and is skipped)."""
         return bool(np.any(np.isfinite(self.v_max)) or np.any(np.isfinite(self.omega_max)))
 
 
@@ -192,6 +193,8 @@ def _run_zoh(reference, p: LoopParams, t, rec, pose, t_end, bar) -> dict:
 
 
 def _run_continuous(reference, p: LoopParams, t_rec, pose, t_end, bar) -> dict:
+    from scipy.integrate import solve_ivp  # imported here: it costs ~0.5 s of start-up
+
     n = p.l_x.shape[-1]
     out = _new_record(len(t_rec), n)
     state = np.concatenate(pose)
