@@ -1,0 +1,89 @@
+"""Scenario commands: ``run``, ``scenarios``, ``check``."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from . import number
+
+
+def register(sub) -> None:
+    run = sub.add_parser("run", help="simulate a scenario and write its data and figures",
+                         description="Simulate a scenario (a built-in name such as 'paper', "
+                         "or a TOML file) and write DIR/trajectory.csv, DIR/leader.csv, "
+                         "DIR/run.json and the figures. Options override the file.")
+    run.add_argument("scenario", help="built-in scenario name or path to a .toml file")
+    run.add_argument("--out", metavar="DIR", help="output folder (default: out/<name>); "
+                     "replaced only when the run succeeds")
+    run.add_argument("--dt", type=number, metavar="S", help="control period dt, s (also sets "
+                     "record_dt where the file left it equal to dt)")
+    run.add_argument("--t-end", type=number, metavar="S", help="end time t_end, s")
+    run.add_argument("--record-dt", type=number, metavar="S",
+                     help="recording period, s (a whole multiple of dt)")
+    run.add_argument("--mode", choices=("zoh", "continuous"), help="simulation mode")
+    run.add_argument("--no-plots", action="store_true", help="write data only, no figures")
+    run.add_argument("--quiet", action="store_true", help="print nothing on success")
+    run.set_defaults(func=cmd_run)
+
+    sub.add_parser("scenarios", help="list the built-in scenarios").set_defaults(
+        func=cmd_scenarios)
+
+    check = sub.add_parser("check", help="validate a scenario file without running it")
+    check.add_argument("scenario", help="built-in scenario name or path to a .toml file")
+    check.set_defaults(func=cmd_check)
+
+
+def _safe_name(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip(".") or "scenario"
+
+
+def load_with_overrides(args):
+    """The scenario named by ``args.scenario`` with the time options of ``args`` applied."""
+    from ..scenarios import ScenarioError, load_scenario
+
+    scenario = load_scenario(args.scenario)
+    try:
+        return scenario.with_simulation(dt=args.dt, t_end=args.t_end, mode=args.mode,
+                                        record_dt=args.record_dt)
+    except ScenarioError as err:
+        raise ScenarioError(f"{err.message} (with the command-line options)",
+                            f"simulation.{err.key}", scenario.source) from None
+
+
+def cmd_run(args) -> int:
+    from ..results import format_summary, summary_rows
+    from ..rundir import write_run
+    from ..simulation import simulate
+
+    scenario = load_with_overrides(args)
+    out = Path(args.out) if args.out else Path("out") / _safe_name(scenario.name)
+    result = simulate(scenario, progress=None)
+    rows = summary_rows(result)
+    write_run(result, out, plots=not args.no_plots, summary=rows)
+    if not args.quiet:
+        sim = scenario.simulation
+        print(f"{scenario.name}: {len(result.names)} robots, t = 0..{sim.t_end:g} s, "
+              f"dt = {sim.dt:g} s, mode {result.mode}")
+        print(format_summary(rows))
+        print(f"wrote {out}")
+    return 0
+
+
+def cmd_scenarios(args) -> int:
+    from ..scenarios import builtin_names, load_scenario
+
+    names = builtin_names()
+    width = max(map(len, names))
+    for name in names:
+        print(f"{name.ljust(width)}  {load_scenario(name).description}")
+    return 0
+
+
+def cmd_check(args) -> int:
+    from ..scenarios import load_scenario
+
+    s = load_scenario(args.scenario)
+    print(f"{s.source}: ok ({s.n_robots} robots, {len(s.leader.segments)} segments, "
+          f"t_end {s.simulation.t_end:g} s)")
+    return 0
