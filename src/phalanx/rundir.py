@@ -1,7 +1,16 @@
 """Run folders, written atomically: a run either leaves a complete folder or none.
 
-A run folder holds ``trajectory.csv`` (every robot, every recorded time), ``leader.csv``
-(the virtual leader), ``run.json`` (the effective settings and the summary) and the figures.
+A run folder is the unit that later commands (report, compare, ...) work on.  It holds
+
+* ``trajectory.csv`` -- every robot at every recorded time (see :data:`phalanx.FIELDS`);
+* ``leader.csv`` -- the virtual leader at the same times;
+* ``run.json`` -- mode, the effective time settings (after command-line overrides), the
+  robot names and the summary;
+* ``scenario.toml`` -- the scenario's TOML text as read (when it came from a file);
+* the figures.
+
+:func:`load_run` reads a folder back into a :class:`~phalanx.results.Result`, with its
+scenario rebuilt from ``scenario.toml`` and the settings of ``run.json``.
 """
 
 from __future__ import annotations
@@ -11,9 +20,10 @@ import shutil
 import tempfile
 import uuid
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
 
-__all__ = ["atomic_directory", "write_run"]
+__all__ = ["atomic_directory", "write_run", "load_run"]
 
 
 @contextmanager
@@ -64,9 +74,45 @@ def write_run(result, out, *, plots: bool = True, summary: list | None = None) -
                         t_end=s.t_end, dt=s.dt, record_dt=s.record_dt)
         if summary is not None:
             info["summary"] = summary
+        if scen is not None and scen.text is not None:
+            (tmp / "scenario.toml").write_text(scen.text, encoding="utf-8")
         (tmp / "run.json").write_text(json.dumps(info, indent=2) + "\n", encoding="utf-8")
         if plots:
             from .plots import save_figures
 
             save_figures(result, tmp)
     return out
+
+
+def load_run(folder):
+    """Read a run folder written by :func:`write_run` back into a Result.
+
+    ``result.scenario`` is rebuilt from ``scenario.toml`` with the time settings and mode of
+    ``run.json`` (None when the folder has no scenario.toml); ``result.leader`` comes from
+    ``leader.csv``.  Raises ValueError naming the folder when it is not a run folder.
+    """
+    import numpy as np
+
+    from .results import LEADER_FIELDS, read_trajectory_csv
+
+    folder = Path(folder)
+    if not (folder / "trajectory.csv").is_file():
+        raise ValueError(f"{folder}: not a run folder (no trajectory.csv)")
+    result = read_trajectory_csv(folder / "trajectory.csv")
+    info = {}
+    if (folder / "run.json").is_file():
+        info = json.loads((folder / "run.json").read_text(encoding="utf-8"))
+    leader = {}
+    if (folder / "leader.csv").is_file():
+        table = np.loadtxt(folder / "leader.csv", delimiter=",", skiprows=1, ndmin=2)
+        leader = {f: table[:, j + 1] for j, f in enumerate(LEADER_FIELDS)}
+    scenario = None
+    if (folder / "scenario.toml").is_file():
+        from .scenarios import parse_scenario
+
+        text = (folder / "scenario.toml").read_text(encoding="utf-8")
+        scenario = parse_scenario(text, file=str(folder / "scenario.toml"),
+                                  stem=info.get("name", folder.name))
+        scenario = scenario.with_simulation(
+            **{k: info[k] for k in ("t_end", "dt", "record_dt", "mode") if k in info})
+    return replace(result, leader=leader, scenario=scenario, mode=info.get("mode", "zoh"))

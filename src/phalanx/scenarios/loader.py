@@ -10,6 +10,7 @@ from __future__ import annotations
 import difflib
 import re
 import tomllib
+from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 
@@ -80,7 +81,7 @@ def parse_scenario(text: str, file: str = "<string>", stem: str = "scenario") ->
         msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", msg) if m else msg
         raise ScenarioError(f"invalid TOML: {msg}", file=file, line=line) from None
     try:
-        return _build(data, stem, file)
+        return replace(_build(data, stem, file), text=text)
     except ScenarioError as err:
         line = locate(text, err.key) if err.key else None
         raise ScenarioError(err.message, err.key, file, line) from None

@@ -203,6 +203,8 @@ class Scenario:
     name: str = "scenario"
     description: str = ""
     source: str | None = None
+    #: The TOML text the scenario was read from, if any (saved into run folders).
+    text: str | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self):
         robots = tuple(self.robots)
