@@ -6,7 +6,9 @@
     phalanx check FILE.toml            # validate a scenario without running it
 
 Each group of commands lives in its own module of this package and exposes
-``register(subparsers)``, which adds its sub-commands with ``set_defaults(func=...)``.
+``register(subparsers)``, which adds its sub-commands with ``set_defaults(func=...)``, and
+``ORDER``, an integer that places the group in ``phalanx --help``.  Every module of the
+package is picked up, so adding a command group touches no other file.
 
 Bad input prints one line on stderr and exits with code 2; no traceback, no output folder.
 """
@@ -17,9 +19,6 @@ import argparse
 import sys
 
 __all__ = ["main", "build_parser", "number"]
-
-#: Modules of this package that register sub-commands, in the order of ``phalanx --help``.
-COMMAND_MODULES = ("scenario",)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -38,17 +37,25 @@ def number(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _command_modules():
+    import pkgutil
     from importlib import import_module
 
+    mods = [import_module(f"{__name__}.{m.name}") for m in pkgutil.iter_modules(__path__)
+            if not m.name.startswith("_")]
+    return sorted((m for m in mods if hasattr(m, "register")),
+                  key=lambda m: (getattr(m, "ORDER", 100), m.__name__))
+
+
+def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
 
     parser = _Parser(prog="phalanx", description="Leader-follower formation control of "
                      "non-holonomic mobile robots by virtual-robot tracking.")
     parser.add_argument("--version", action="version", version=f"phalanx {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name in COMMAND_MODULES:
-        import_module(f"{__name__}.{name}").register(sub)
+    for module in _command_modules():
+        module.register(sub)
     return parser
 
 

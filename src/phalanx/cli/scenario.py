@@ -7,6 +7,8 @@ from pathlib import Path
 
 from . import number
 
+ORDER = 0
+
 
 def register(sub) -> None:
     run = sub.add_parser("run", help="simulate a scenario and write its data and figures",

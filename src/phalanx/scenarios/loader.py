@@ -18,6 +18,7 @@ from .schema import (
     Gains,
     LeaderSpec,
     Limits,
+    MetricsConfig,
     RobotSpec,
     Scenario,
     ScenarioError,
@@ -29,7 +30,7 @@ __all__ = ["load_scenario", "parse_scenario", "builtin_names", "builtin_path", "
 # Allowed keys of each table, with a short description of the allowed values.
 TOP_KEYS = {"name": "string", "description": "string", "simulation": "table",
             "controller": "table", "limits": "table", "leader": "table",
-            "robots": "array of tables"}
+            "robots": "array of tables", "metrics": "table"}
 SIMULATION_KEYS = {"t_end": "number > 0 (s)", "dt": "number > 0 (s)",
                    "record_dt": "number > 0 (s)", "mode": "'zoh' or 'continuous'"}
 CONTROLLER_KEYS = {"k_x": "number > 0", "k_y": "number > 0", "k_theta": "number > 0"}
@@ -37,6 +38,7 @@ LIMITS_KEYS = {"v_max": "number > 0 (m/s)", "omega_max": "number > 0 (rad/s)"}
 LEADER_KEYS = {"start": "[x, y, theta] (m, m, rad)", "repeat": "true or false",
                "segments": "array of {duration, v, omega}"}
 SEGMENT_KEYS = {"duration": "number > 0 (s)", "v": "number (m/s)", "omega": "number (rad/s)"}
+METRICS_KEYS = {"settle_band": "number > 0 (m)", "robot_radius": "number > 0 (m)"}
 ROBOT_KEYS = {"name": "string", "offset": "[l_x, l_y] (m)", "start": "[x, y, theta] (m, m, rad)"}
 
 
@@ -137,6 +139,10 @@ def _build(data: dict, stem: str, file: str) -> Scenario:
         _check_keys(data["limits"], LIMITS_KEYS, "limits")
         limits = _within("limits", Limits, **data["limits"])
 
+    met = data.get("metrics", {})
+    _check_keys(met, METRICS_KEYS, "metrics")
+    metrics = _within("metrics", MetricsConfig, **met)
+
     lead = data["leader"]
     _check_keys(lead, LEADER_KEYS, "leader", required=("segments",))
     segs = lead["segments"]
@@ -161,7 +167,7 @@ def _build(data: dict, stem: str, file: str) -> Scenario:
         robots.append(_within(f"robots[{i}]", RobotSpec, **kwargs))
 
     return Scenario(simulation=simulation, leader=leader, robots=tuple(robots),
-                    controller=controller, limits=limits, name=name,
+                    controller=controller, limits=limits, metrics=metrics, name=name,
                     description=description, source=file)
 
 

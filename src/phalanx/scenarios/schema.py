@@ -18,6 +18,7 @@ __all__ = [
     "SimulationConfig",
     "Gains",
     "Limits",
+    "MetricsConfig",
     "LeaderSpec",
     "RobotSpec",
     "Scenario",
@@ -135,6 +136,21 @@ class Limits:
 
 
 @dataclass(frozen=True)
+class MetricsConfig:
+    """Settings of the run metrics: settle_band (m), the position-error band of the settling
+    time; robot_radius (m), the radius for close approaches (two robots closer than twice
+    it).  Defaults: 1 cm, and 0.04 m for the paper's small robot-soccer robots."""
+
+    settle_band: float = 0.01
+    robot_radius: float = 0.04
+
+    def __post_init__(self):
+        for name in ("settle_band", "robot_radius"):
+            object.__setattr__(self, name, number(name, getattr(self, name), "m",
+                                                  positive=True))
+
+
+@dataclass(frozen=True)
 class LeaderSpec:
     """The virtual leader: start pose (x m, y m, theta rad), a list of segments, repeat."""
 
@@ -200,6 +216,7 @@ class Scenario:
     robots: tuple
     controller: Gains = field(default_factory=Gains)
     limits: Limits | None = None
+    metrics: MetricsConfig = field(default_factory=MetricsConfig)
     name: str = "scenario"
     description: str = ""
     source: str | None = None
