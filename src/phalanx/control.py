@@ -1,7 +1,8 @@
 """Tracking error, tracking law and Lyapunov function, eqs. (9)-(16) of the seed paper.
 
 The same law drives the leader robot (offset 0) and the followers: each tracks its own
-virtual robot.  Gains k_x (1/s), k_y (1/m^2) and k_theta (1/s) are positive; they may be
+virtual robot.  Gains k_x (1/s), k_y (1/m^2) and k_theta (m^2/s, so that
+k_theta k_y is in 1/s) are positive; they may be
 per-robot arrays broadcastable to (..., N).
 """
 

@@ -20,7 +20,9 @@ def sinc(u):
 def wrap_angle(angle):
     """Wrap angles (rad) to the half-open interval (-pi, pi]."""
     angle = np.asarray(angle, dtype=float)
-    return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
+    wrapped = np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
+    # mod() can round up to exactly 2 pi for inputs a few ulp above an odd multiple of pi.
+    return np.where(wrapped <= -np.pi, wrapped + 2.0 * np.pi, wrapped)
 
 
 def unicycle_rhs(theta, v, omega):

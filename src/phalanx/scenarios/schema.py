@@ -107,7 +107,7 @@ class SimulationConfig:
 
 @dataclass(frozen=True)
 class Gains:
-    """Gains of eqs. (11) and (15): k_x (1/s), k_y (1/m^2), k_theta (1/s), all > 0.
+    """Gains of eqs. (11) and (15): k_x (1/s), k_y (1/m^2), k_theta (m^2/s), all > 0.
     Defaults are the paper's section IV values."""
 
     k_x: float = 1.0

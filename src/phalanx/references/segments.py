@@ -1,52 +1,15 @@
-"""Virtual-leader references: the trajectory that the whole formation follows.
-
-A reference is any object with
-
-* ``evaluate(t, side="right") -> LeaderState`` -- pose, velocities and their rates at the
-  times ``t`` (any array shape), in closed form;
-* ``breakpoints(t0, t1) -> ndarray`` -- the times in (t0, t1) where (v, omega) may jump,
-  at which an ODE solver must be restarted.
-
-``side`` says which one-sided limit to take at a breakpoint: ``"right"`` (the default) gives
-the motion that starts there, ``"left"`` the motion that ends there.
-
-The paper's reference is :class:`SegmentsReference`: a list of constant-(v, omega) segments.
-"""
+"""The paper's reference: constant-(v, omega) segments, evaluated in closed form."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol
 
 import numpy as np
 
-from .kinematics import sinc, unicycle_step, wrap_angle
+from ..kinematics import sinc, unicycle_step, wrap_angle
+from .base import LeaderState
 
-__all__ = ["LeaderState", "Reference", "Segment", "SegmentsReference"]
-
-
-class LeaderState(NamedTuple):
-    """The virtual leader at some times; every field has the shape of ``t``.
-
-    x, y (m); theta (rad, integrated, not wrapped); v (m/s); omega (rad/s);
-    v_dot (m/s^2) and omega_dot (rad/s^2), the rates that enter eq. (7).
-    """
-
-    x: np.ndarray
-    y: np.ndarray
-    theta: np.ndarray
-    v: np.ndarray
-    omega: np.ndarray
-    v_dot: np.ndarray
-    omega_dot: np.ndarray
-
-
-class Reference(Protocol):
-    """What the simulator needs of a virtual-leader reference."""
-
-    def evaluate(self, t, side: str = "right") -> LeaderState: ...
-
-    def breakpoints(self, t0: float, t1: float) -> np.ndarray: ...
+__all__ = ["Segment", "SegmentsReference"]
 
 
 @dataclass(frozen=True)
