@@ -40,10 +40,10 @@ _CHUNK = 1 << 18  # virtual-robot samples (steps x robots) precomputed at once i
 
 @dataclass(frozen=True)
 class LoopParams:
-    """Per-robot parameters of the closed loop, each an array shaped (N,)."""
+    """Per-robot parameters of the closed loop: the offsets model (``evaluate(t) ->
+    Offsets``, see :mod:`phalanx.offsets`) and arrays shaped (N,)."""
 
-    l_x: np.ndarray
-    l_y: np.ndarray
+    offsets: object
     k_x: np.ndarray
     k_y: np.ndarray
     k_theta: np.ndarray
@@ -52,10 +52,21 @@ class LoopParams:
 
     @classmethod
     def from_scenario(cls, scenario) -> LoopParams:
-        l_x, l_y = scenario.offsets()
         k_x, k_y, k_theta = scenario.gain_arrays()
         v_max, omega_max = scenario.limit_arrays()
-        return cls(l_x, l_y, k_x, k_y, k_theta, v_max, omega_max)
+        return cls(scenario.offset_model(), k_x, k_y, k_theta, v_max, omega_max)
+
+    @property
+    def n(self) -> int:
+        return self.k_x.shape[-1]
+
+    def virtual(self, lead: LeaderState, t, phi, time_axis=None):
+        """Virtual robots of the leader state ``lead`` at times t (shaped like lead's fields
+        with a trailing robot axis of 1, or scalar), eqs. (4)-(8) with the offsets' rates."""
+        off = self.offsets.evaluate(t)
+        l_dot, l_ddot = off.rates
+        return virtual_robots(lead, off.l_x, off.l_y, phi, l_dot=l_dot, l_ddot=l_ddot,
+                              time_axis=time_axis)
 
     @cached_property
     def saturates(self) -> bool:
@@ -110,7 +121,7 @@ def initial_poses(scenario, reference=None, params: LoopParams | None = None):
     at t = 0."""
     reference = reference or scenario.reference()
     p = params or LoopParams.from_scenario(scenario)
-    vr = virtual_robots(reference.evaluate(0.0), p.l_x, p.l_y)
+    vr = p.virtual(reference.evaluate(0.0), 0.0, 0.0)
     pose = np.stack([vr.x, vr.y, vr.theta]).astype(float)
     for i, r in enumerate(scenario.robots):
         if r.start is not None:
@@ -169,7 +180,7 @@ def _store(out: dict, r, x, y, th, vr, err, v, w, k_y):
 
 
 def _run_zoh(reference, p: LoopParams, t, rec, pose, t_end, bar) -> dict:
-    n = p.l_x.shape[-1]
+    n = p.n
     out = _new_record(int(rec.sum()), n)
     x, y, th = pose
     phi = np.zeros(n)
@@ -178,7 +189,7 @@ def _run_zoh(reference, p: LoopParams, t, rec, pose, t_end, bar) -> dict:
     for k0 in range(0, len(t), chunk):
         tc = t[k0:k0 + chunk]
         lead = _leader_at(reference, tc[:, None], t_end)
-        vrs = virtual_robots(lead, p.l_x, p.l_y, phi, time_axis=0)
+        vrs = p.virtual(lead, tc[:, None], phi, time_axis=0)
         phi = vrs.phi[-1]
         for j, k in enumerate(range(k0, k0 + len(tc))):
             vr = type(vrs)(*(a[j] for a in vrs))
@@ -195,7 +206,7 @@ def _run_zoh(reference, p: LoopParams, t, rec, pose, t_end, bar) -> dict:
 def _run_continuous(reference, p: LoopParams, t_rec, pose, t_end, bar) -> dict:
     from scipy.integrate import solve_ivp  # imported here: it costs ~0.5 s of start-up
 
-    n = p.l_x.shape[-1]
+    n = p.n
     out = _new_record(len(t_rec), n)
     state = np.concatenate(pose)
     phi = np.zeros(n)
@@ -204,7 +215,7 @@ def _run_continuous(reference, p: LoopParams, t_rec, pose, t_end, bar) -> dict:
     for a, b in zip(edges[:-1], edges[1:], strict=True):
         def rhs(tt, s, b=b, phi=phi):
             lead = reference.evaluate(tt, side="left" if tt >= b else "right")
-            vr = virtual_robots(lead, p.l_x, p.l_y, phi)
+            vr = p.virtual(lead, tt, phi)
             _, v, w = closed_loop(s[:n], s[n:2 * n], s[2 * n:], vr, p)
             return np.concatenate(unicycle_rhs(s[2 * n:], v, w))
 
@@ -218,13 +229,13 @@ def _run_continuous(reference, p: LoopParams, t_rec, pose, t_end, bar) -> dict:
         keep = np.isin(sol.t, t_rec[sel])
         ts, ss = sol.t[keep], sol.y[:, keep].T  # (m,), (m, 3N)
         lead = _leader_at(reference, ts[:, None], t_end)
-        vr = virtual_robots(lead, p.l_x, p.l_y, phi)
+        vr = p.virtual(lead, ts[:, None], phi)
         x, y, th = ss[:, :n], ss[:, n:2 * n], ss[:, 2 * n:]
         err, v, w = closed_loop(x, y, th, vr, p)
         m = len(ts)
         _store(out, slice(r, r + m), x, y, th, vr, err, v, w, p.k_y)
         r += m
         state = sol.y[:, -1]
-        phi = virtual_robots(reference.evaluate(b, side="left"), p.l_x, p.l_y, phi).phi
+        phi = p.virtual(reference.evaluate(b, side="left"), b, phi).phi
         bar.update(int(sel.sum()))
     return out

@@ -37,7 +37,7 @@ class VirtualRobots(NamedTuple):
 
     x, y (m) and theta (rad, continuous, not wrapped): the pose, eqs. (4) and (8).
     v_f (m/s, signed: < 0 when driving backward), eq. (6); omega_f (rad/s), eq. (7).
-    phi (rad): heading offset theta - theta_l, in [-pi/2, pi/2], held where not moving.
+    phi (rad): heading offset theta - theta_l, in [-pi/2, pi/2], held where undefined.
     moving (bool): the speed is above :data:`SPEED_EPS`, so the heading is defined.
     """
 
@@ -97,8 +97,10 @@ def virtual_robots(
     Direction (k of eq. 8): each virtual robot faces the way the virtual leader faces.  It
     drives forward (v_f > 0) when its velocity points ahead of the leader's heading
     (q_x >= 0) and backward (v_f < 0, k = 1) when it points behind, so that its heading stays
-    continuous when the leader reverses.  Where the speed is zero, v_f = 0, omega_f =
-    omega_l, and theta_f = theta_l + phi_last.  Never NaN.
+    continuous when the leader reverses.  Where the speed is zero, v_f = 0 and omega_f =
+    omega_l; the heading is the limit of the moving heading where the virtual robot is
+    accelerating through rest (the direction of qdot), and otherwise theta_l + phi_last, the
+    offset held from the last moment it was defined.  Never NaN.
     """
     l_x = np.asarray(l_x, dtype=float)
     l_y = np.asarray(l_y, dtype=float)
@@ -117,13 +119,20 @@ def virtual_robots(
     speed2 = qx * qx + qy * qy
     speed = np.sqrt(speed2)
     moving = speed > SPEED_EPS
-    # Eqs. (6) and (8): signed speed and heading offset in [-pi/2, pi/2].
+    # Eqs. (6) and (8): signed speed and heading offset in [-pi/2, pi/2].  Where the robot is
+    # momentarily at rest but accelerating (qdot != 0, e.g. starting from rest), its heading is
+    # the limit of the moving one: the direction of qdot (phi(-q) = phi(q), so the limit is
+    # the same whether it starts or stops).  Otherwise the last heading offset is held.
     sign = np.where(qx >= 0.0, 1.0, -1.0)
     phi = np.arctan2(sign * qy, sign * qx)
+    limit = ~moving & (np.hypot(qx_dot, qy_dot) > SPEED_EPS)
+    sign_d = np.where(qx_dot >= 0.0, 1.0, -1.0)
+    phi = np.where(limit, np.arctan2(sign_d * qy_dot, sign_d * qx_dot), phi)
+    defined = moving | limit
     if time_axis is None:
-        phi = np.where(moving, phi, phi_last)
+        phi = np.where(defined, phi, phi_last)
     else:
-        phi = hold_last(phi, moving, phi_last, axis=time_axis)
+        phi = hold_last(phi, defined, phi_last, axis=time_axis)
     # Eq. (7), exact general form.
     safe = np.where(moving, speed2, 1.0)
     omega_f = np.where(moving, w + (qx * qy_dot - qy * qx_dot) / safe, w)

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import ParameterError
 from ..kinematics import sinc, unicycle_step, wrap_angle
 from .base import LeaderState
 
@@ -66,15 +67,15 @@ class SegmentsReference:
     def __init__(self, start, segments, repeat: bool = False):
         segs = [s if isinstance(s, Segment) else Segment(*s) for s in segments]
         if not segs:
-            raise ValueError("segments: at least one segment is required")
+            raise ParameterError("at least one segment is required", "segments")
         self.start = tuple(float(c) for c in start)
         if len(self.start) != 3:
-            raise ValueError("start: expected (x, y, theta)")
+            raise ParameterError("expected (x, y, theta)", "start")
         self.segments = tuple(segs)
         self.repeat = bool(repeat)
         dur = np.array([s.duration for s in segs], dtype=float)
         if not np.all(np.isfinite(dur)) or np.any(dur <= 0):
-            raise ValueError("segments: every duration must be finite and > 0")
+            raise ParameterError("every duration must be finite and > 0", "segments")
         self._dur = dur
         self._v = np.array([s.v for s in segs], dtype=float)
         self._w = np.array([s.omega for s in segs], dtype=float)
@@ -99,7 +100,7 @@ class SegmentsReference:
     def evaluate(self, t, side: str = "right") -> LeaderState:
         """Pose, v, omega and their rates (zero: piecewise constant) at times ``t`` (s)."""
         if side not in ("left", "right"):
-            raise ValueError(f"side: expected 'left' or 'right', got {side!r}")
+            raise ParameterError(f"expected 'left' or 'right', got {side!r}", "side")
         t = np.asarray(t, dtype=float)
         n = len(self._dur)
         if self.repeat:

@@ -10,10 +10,12 @@ from __future__ import annotations
 import difflib
 import re
 import tomllib
-from dataclasses import replace
+from dataclasses import asdict, replace
 from importlib import resources
 from pathlib import Path
 
+from .builders import CHANGE_KEYS, FORMATION_KEYS, build_formation, formation_targets, place_starts
+from .paths import PATH_KEYS, PLACEMENT_KEYS, PathSpec
 from .schema import (
     Gains,
     LeaderSpec,
@@ -30,7 +32,7 @@ __all__ = ["load_scenario", "parse_scenario", "builtin_names", "builtin_path", "
 # Allowed keys of each table, with a short description of the allowed values.
 TOP_KEYS = {"name": "string", "description": "string", "simulation": "table",
             "controller": "table", "limits": "table", "leader": "table",
-            "robots": "array of tables", "metrics": "table"}
+            "robots": "array of tables", "metrics": "table", "formation": "table"}
 SIMULATION_KEYS = {"t_end": "number > 0 (s)", "dt": "number > 0 (s)",
                    "record_dt": "number > 0 (s)", "mode": "'zoh' or 'continuous'"}
 CONTROLLER_KEYS = {"k_x": "number > 0", "k_y": "number > 0", "k_theta": "number > 0"}
@@ -39,7 +41,9 @@ LEADER_KEYS = {"start": "[x, y, theta] (m, m, rad)", "repeat": "true or false",
                "segments": "array of {duration, v, omega}"}
 SEGMENT_KEYS = {"duration": "number > 0 (s)", "v": "number (m/s)", "omega": "number (rad/s)"}
 METRICS_KEYS = {"settle_band": "number > 0 (m)", "robot_radius": "number > 0 (m)"}
-ROBOT_KEYS = {"name": "string", "offset": "[l_x, l_y] (m)", "start": "[x, y, theta] (m, m, rad)"}
+ROBOT_KEYS = {"name": "string", "offset": "[l_x, l_y] (m)",
+              "start": "[x, y, theta] (m, m, rad) or 'on-formation'",
+              "gains": "table {k_x, k_y, k_theta}", "limits": "table {v_max, omega_max}"}
 
 
 def builtin_names() -> list[str]:
@@ -122,7 +126,9 @@ def _within(prefix: str, build, *args, **kwargs):
 
 
 def _build(data: dict, stem: str, file: str) -> Scenario:
-    _check_keys(data, TOP_KEYS, "", required=("simulation", "leader", "robots"))
+    has_formation = "formation" in data
+    _check_keys(data, TOP_KEYS, "", required=("simulation", "leader") +
+                (() if has_formation else ("robots",)))
     name = _string("name", data.get("name", stem))
     description = _string("description", data.get("description", ""))
 
@@ -143,32 +149,118 @@ def _build(data: dict, stem: str, file: str) -> Scenario:
     _check_keys(met, METRICS_KEYS, "metrics")
     metrics = _within("metrics", MetricsConfig, **met)
 
-    lead = data["leader"]
-    _check_keys(lead, LEADER_KEYS, "leader", required=("segments",))
-    segs = lead["segments"]
-    if not isinstance(segs, list):
-        raise ScenarioError("expected an array of {duration, v, omega} tables",
-                            "leader.segments")
-    for i, seg in enumerate(segs):
-        _check_keys(seg, SEGMENT_KEYS, f"leader.segments[{i}]",
-                    required=("duration", "v", "omega"))
-    leader = _within("leader", LeaderSpec,
-                     segments=[(s["duration"], s["v"], s["omega"]) for s in segs],
-                     **{k: v for k, v in lead.items() if k != "segments"})
+    leader = _build_leader(data["leader"])
 
-    robots_data = data["robots"]
+    rule, changes, feedforward = {}, [], True
+    if has_formation:
+        form = data["formation"]
+        _check_keys(form, FORMATION_KEYS, "formation")
+        robots, rule = _within("formation", build_formation, form)
+        feedforward = form.get("feedforward", True)
+        if not isinstance(feedforward, bool):
+            raise ScenarioError(f"expected true or false, got {feedforward!r}",
+                                "formation.feedforward")
+        tables = form.get("changes", [])
+        if not isinstance(tables, list):
+            raise ScenarioError(FORMATION_KEYS["changes"], "formation.changes")
+        for i, ch in enumerate(tables):
+            _check_keys(ch, CHANGE_KEYS, f"formation.changes[{i}]",
+                        required=("at", "duration"))
+        changes = formation_targets(tables, len(robots))
+        robots = _refine_robots(robots, data.get("robots", []), controller, limits)
+    else:
+        robots = _explicit_robots(data["robots"], controller, limits)
+
+    scenario = Scenario(simulation=simulation, leader=leader, robots=tuple(robots),
+                        controller=controller, limits=limits, metrics=metrics, name=name,
+                        description=description, source=file, changes=tuple(changes),
+                        feedforward=feedforward)
+    return place_starts(scenario, rule)
+
+
+def _build_leader(lead):
+    _check_keys(lead, {"path": "string"} | LEADER_KEYS | PLACEMENT_KEYS |
+                {k: v for keys, _ in PATH_KEYS.values() for k, v in keys.items()}, "leader")
+    path = lead.get("path", "segments")
+    if path == "segments":
+        _check_keys(lead, {"path": "'segments'"} | LEADER_KEYS, "leader",
+                    required=("segments",))
+        segs = lead["segments"]
+        if not isinstance(segs, list):
+            raise ScenarioError("expected an array of {duration, v, omega} tables",
+                                "leader.segments")
+        for i, seg in enumerate(segs):
+            _check_keys(seg, SEGMENT_KEYS, f"leader.segments[{i}]",
+                        required=("duration", "v", "omega"))
+        return _within("leader", LeaderSpec,
+                       segments=[(s["duration"], s["v"], s["omega"]) for s in segs],
+                       **{k: v for k, v in lead.items() if k not in ("segments", "path")})
+    if path not in PATH_KEYS:
+        raise ScenarioError(f"must be one of 'segments', {', '.join(map(repr, PATH_KEYS))}, "
+                            f"got {path!r}", "leader.path")
+    allowed, required = PATH_KEYS[path]
+    _check_keys(lead, {"path": "string"} | allowed | PLACEMENT_KEYS, "leader",
+                required=required)
+    return _within("leader", PathSpec, path,
+                   {k: v for k, v in lead.items() if k != "path"})
+
+
+def _robot_overrides(rob: dict, controller, limits) -> dict:
+    """Per-robot gains and limits tables, merged over the scenario's."""
+    out = {}
+    if "gains" in rob:
+        _check_keys(rob["gains"], CONTROLLER_KEYS, "gains")
+        out["gains"] = _within("gains", Gains, **{**asdict(controller), **rob["gains"]})
+    if "limits" in rob:
+        _check_keys(rob["limits"], LIMITS_KEYS, "limits")
+        base = asdict(limits) if limits is not None else {}
+        out["limits"] = _within("limits", Limits, **{**base, **rob["limits"]})
+    return out
+
+
+def _start(value):
+    return None if value == "on-formation" else value
+
+
+def _explicit_robots(robots_data, controller, limits) -> list:
     if not isinstance(robots_data, list):
         raise ScenarioError("expected an array of tables ([[robots]])", "robots")
     robots = []
     for i, rob in enumerate(robots_data):
         _check_keys(rob, ROBOT_KEYS, f"robots[{i}]", required=("offset",))
-        kwargs = dict(rob)
+        kwargs = {k: v for k, v in rob.items() if k not in ("gains", "limits")}
         kwargs.setdefault("name", f"r{i}")
+        kwargs["start"] = _start(kwargs.get("start"))
+        kwargs.update(_within(f"robots[{i}]", _robot_overrides, rob, controller, limits))
         robots.append(_within(f"robots[{i}]", RobotSpec, **kwargs))
+    return robots
 
-    return Scenario(simulation=simulation, leader=leader, robots=tuple(robots),
-                    controller=controller, limits=limits, metrics=metrics, name=name,
-                    description=description, source=file)
+
+def _refine_robots(generated: list, robots_data, controller, limits) -> list:
+    """[[robots]] next to [formation]: per-robot start, gains and limits, by name."""
+    if not isinstance(robots_data, list):
+        raise ScenarioError("expected an array of tables ([[robots]])", "robots")
+    index = {r.name: i for i, r in enumerate(generated)}
+    out = list(generated)
+    for i, rob in enumerate(robots_data):
+        allowed = {k: v for k, v in ROBOT_KEYS.items() if k != "offset"}
+        if "offset" in rob:
+            raise ScenarioError("with [formation] the offsets come from the shape; a "
+                                "[[robots]] table may set only name, start, gains, limits",
+                                f"robots[{i}].offset")
+        _check_keys(rob, allowed, f"robots[{i}]", required=("name",))
+        name = rob["name"]
+        if name not in index:
+            close = difflib.get_close_matches(str(name), list(index), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ScenarioError(f"no robot of the formation is named {name!r}{hint}",
+                                f"robots[{i}].name")
+        j = index[name]
+        changes = _within(f"robots[{i}]", _robot_overrides, rob, controller, limits)
+        if "start" in rob:
+            changes["start"] = _start(rob["start"])
+        out[j] = _within(f"robots[{i}]", replace, out[j], **changes)
+    return out
 
 
 # -- locating keys in the text -------------------------------------------------------------

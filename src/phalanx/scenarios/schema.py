@@ -13,6 +13,8 @@ from numbers import Real
 
 import numpy as np
 
+from ..errors import ParameterError
+
 __all__ = [
     "ScenarioError",
     "SimulationConfig",
@@ -28,12 +30,12 @@ __all__ = [
 MODES = ("zoh", "continuous")
 
 
-class ScenarioError(ValueError):
+class ScenarioError(ParameterError):
     """An invalid scenario value: names the file, line and key path where known."""
 
     def __init__(self, message: str, key: str | None = None, file=None, line: int | None = None):
         self.message, self.key, self.file, self.line = message, key, file, line
-        super().__init__(str(self))
+        ValueError.__init__(self, str(self))
 
     def __str__(self) -> str:
         where = ""
@@ -188,11 +190,14 @@ class LeaderSpec:
 @dataclass(frozen=True)
 class RobotSpec:
     """One robot: name, offset (l_x, l_y) in m in the virtual leader's frame, and start pose
-    (x m, y m, theta rad); ``start=None`` puts it exactly on its virtual robot at t = 0."""
+    (x m, y m, theta rad); ``start=None`` puts it exactly on its virtual robot at t = 0.
+    ``gains`` and ``limits``, if given, override the scenario's for this robot."""
 
     name: str
     offset: tuple = (0.0, 0.0)
     start: tuple | None = None
+    gains: Gains | None = None
+    limits: Limits | None = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name.strip():
@@ -203,16 +208,29 @@ class RobotSpec:
         object.__setattr__(self, "offset", vector("offset", self.offset, 2, "l_x, l_y"))
         if self.start is not None:
             object.__setattr__(self, "start", vector("start", self.start, 3, "x, y, theta"))
+        for key, kind in (("gains", Gains), ("limits", Limits)):
+            value = getattr(self, key)
+            if value is not None and not isinstance(value, kind):
+                raise ScenarioError(f"expected a {kind.__name__}, got {value!r}", key)
 
 
 @dataclass(frozen=True)
 class Scenario:
     """A complete, validated scenario.  Build it from a file with
     :func:`phalanx.load_scenario`, or directly; change it with :meth:`replace` or
-    :meth:`with_simulation`."""
+    :meth:`with_simulation`.
+
+    ``leader`` is a spec with a ``reference()`` method (:class:`LeaderSpec` for segments,
+    :class:`~phalanx.scenarios.paths.PathSpec` for paths) or, from Python, any reference
+    object with ``evaluate`` and ``breakpoints`` (see :mod:`phalanx.references`).
+    ``changes`` are formation changes (:class:`~phalanx.offsets.FormationChange`), and
+    ``feedforward`` says whether their offset rates enter eqs. (5)-(7).  From Python,
+    ``offsets`` may replace the robots' offsets by a model with ``evaluate(t)`` (see
+    :mod:`phalanx.offsets`) or a callable ``t -> (l_x, l_y)``.
+    """
 
     simulation: SimulationConfig
-    leader: LeaderSpec
+    leader: object
     robots: tuple
     controller: Gains = field(default_factory=Gains)
     limits: Limits | None = None
@@ -220,6 +238,9 @@ class Scenario:
     name: str = "scenario"
     description: str = ""
     source: str | None = None
+    changes: tuple = ()
+    feedforward: bool = True
+    offsets_model: object = field(default=None, compare=False)
     #: The TOML text the scenario was read from, if any (saved into run folders).
     text: str | None = field(default=None, repr=False, compare=False)
 
@@ -235,6 +256,15 @@ class Scenario:
                     f"robots[{i}].name")
             seen[r.name] = i
         object.__setattr__(self, "robots", robots)
+        if not (hasattr(self.leader, "reference") or hasattr(self.leader, "evaluate")):
+            raise ScenarioError("expected a leader spec or a reference with evaluate()",
+                                "leader")
+        object.__setattr__(self, "changes", tuple(self.changes))
+        n = len(robots)
+        for i, ch in enumerate(self.changes):
+            if np.shape(ch.target) != (n, 2):
+                raise ScenarioError(f"expected offsets for {n} robots, got shape "
+                                    f"{np.shape(ch.target)}", f"formation.changes[{i}]")
 
     # -- derived arrays -------------------------------------------------------------------
     @property
@@ -251,18 +281,37 @@ class Scenario:
         return off[:, 0].copy(), off[:, 1].copy()
 
     def limit_arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """(v_max, omega_max), each shaped (N,); inf where unlimited."""
-        lim = self.limits or Limits()
-        n = self.n_robots
-        return np.full(n, lim.v_max), np.full(n, lim.omega_max)
+        """(v_max, omega_max), each shaped (N,); inf where unlimited.  Per-robot limits
+        override the scenario's."""
+        default = self.limits or Limits()
+        lim = [r.limits or default for r in self.robots]
+        return (np.array([x.v_max for x in lim], dtype=float),
+                np.array([x.omega_max for x in lim], dtype=float))
 
     def gain_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(k_x, k_y, k_theta), each shaped (N,)."""
-        g, n = self.controller, self.n_robots
-        return np.full(n, g.k_x), np.full(n, g.k_y), np.full(n, g.k_theta)
+        """(k_x, k_y, k_theta), each shaped (N,).  Per-robot gains override the scenario's."""
+        g = [r.gains or self.controller for r in self.robots]
+        return tuple(np.array([getattr(x, k) for x in g], dtype=float)
+                     for k in ("k_x", "k_y", "k_theta"))
 
     def reference(self):
-        return self.leader.reference()
+        """The virtual leader's reference object."""
+        lead = self.leader
+        return lead.reference() if hasattr(lead, "reference") else lead
+
+    def offset_model(self):
+        """The robots' offsets over time: an object with ``evaluate(t) -> Offsets``."""
+        from ..offsets import ChangingOffsets, ConstantOffsets, FunctionOffsets
+
+        model = self.offsets_model
+        if model is not None:
+            return model if hasattr(model, "evaluate") else FunctionOffsets(model,
+                                                                            self.n_robots)
+        l_x, l_y = self.offsets()
+        if self.changes:
+            return ChangingOffsets(np.column_stack([l_x, l_y]), self.changes,
+                                   self.feedforward)
+        return ConstantOffsets(l_x, l_y)
 
     def replace(self, **changes) -> Scenario:
         return replace(self, **changes)
