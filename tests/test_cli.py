@@ -116,9 +116,7 @@ def test_bad_option_value_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "simulation.dt" in err and err.count("\n") == 1
     assert not out.exists()
-    with pytest.raises(SystemExit) as exc:
-        main(["run", "paper", "--mode", "euler"])
-    assert exc.value.code == 2
+    assert main(["run", "paper", "--mode", "euler"]) == 2
     assert capsys.readouterr().err.count("\n") == 1
 
 

@@ -16,6 +16,8 @@ Bad input prints one line on stderr and exits with code 2; no traceback, no outp
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 
 __all__ = ["main", "build_parser", "number"]
@@ -25,16 +27,21 @@ class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose usage errors are one line on stderr and exit code 2."""
 
     def error(self, message):
-        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        command = self.prog.removeprefix("phalanx").strip()
+        where = f"{command}: " if command else ""
+        sys.stderr.write(f"phalanx: error: {where}{message}\n")
         raise SystemExit(2)
 
 
 def number(text: str) -> float:
-    """argparse type: a float, with a one-line error otherwise."""
+    """argparse type: a finite float, with a one-line error otherwise."""
     try:
-        return float(text)
+        value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        value = math.nan
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
 
 
 def _command_modules():
@@ -61,9 +68,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """Entry point of the ``phalanx`` console script; returns the exit code."""
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # --help, --version, usage errors (already printed)
+        return exc.code if isinstance(exc.code, int) else 2
     try:
         return int(args.func(args) or 0)
+    except BrokenPipeError:  # e.g. `phalanx ... | head`: stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except (ValueError, OSError) as exc:
         message = " ".join(str(exc).split()) or type(exc).__name__
         sys.stderr.write(f"phalanx: error: {message}\n")

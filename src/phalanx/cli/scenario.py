@@ -1,4 +1,4 @@
-"""Scenario commands: ``run``, ``scenarios``, ``check``."""
+"""Scenario commands: ``run``, ``scenarios``, ``check``, ``new``."""
 
 from __future__ import annotations
 
@@ -25,8 +25,18 @@ def register(sub) -> None:
                      help="recording period, s (a whole multiple of dt)")
     run.add_argument("--mode", choices=("zoh", "continuous"), help="simulation mode")
     run.add_argument("--no-plots", action="store_true", help="write data only, no figures")
+    run.add_argument("--robot-figures", default="12", metavar="N|all",
+                     help="per-robot figures for the first N robots (default 12) or all")
     run.add_argument("--quiet", action="store_true", help="print nothing on success")
     run.set_defaults(func=cmd_run)
+
+    new = sub.add_parser("new", help="write a commented scenario template",
+                         description="Write NAME.toml (or --out FILE), a commented template "
+                         "with every key of the scenario format.")
+    new.add_argument("name", help="scenario name (letters, digits, '-', '_', '.')")
+    new.add_argument("--out", metavar="FILE", help="file to write (default NAME.toml)")
+    new.add_argument("--force", action="store_true", help="overwrite an existing file")
+    new.set_defaults(func=cmd_new)
 
     sub.add_parser("scenarios", help="list the built-in scenarios").set_defaults(
         func=cmd_scenarios)
@@ -62,13 +72,38 @@ def cmd_run(args) -> int:
     out = Path(args.out) if args.out else Path("out") / _safe_name(scenario.name)
     result = simulate(scenario, progress=None)
     rows = summary_rows(result)
-    write_run(result, out, plots=not args.no_plots, summary=rows)
+    figures = _robot_figures(args.robot_figures)
+    write_run(result, out, plots=not args.no_plots, summary=rows, robot_figures=figures)
     if not args.quiet:
         sim = scenario.simulation
         print(f"{scenario.name}: {len(result.names)} robots, t = 0..{sim.t_end:g} s, "
               f"dt = {sim.dt:g} s, mode {result.mode}")
         print(format_summary(rows))
         print(f"wrote {out}")
+    return 0
+
+
+def _robot_figures(text: str) -> int | None:
+    if text == "all":
+        return None
+    if not text.isdigit():
+        raise ValueError(f"--robot-figures: expected a number or 'all', got {text!r}")
+    return int(text)
+
+
+def cmd_new(args) -> int:
+    from ..scenarios import parse_scenario
+    from ..scenarios.loader import template_text
+
+    if not re.fullmatch(r"[A-Za-z0-9_.-]+", args.name):
+        raise ValueError(f"name: use letters, digits, '-', '_' or '.', got {args.name!r}")
+    path = Path(args.out) if args.out else Path(f"{args.name}.toml")
+    if path.exists() and not args.force:
+        raise ValueError(f"{path}: exists; use --force to overwrite it")
+    text = template_text(args.name)
+    parse_scenario(text, file=str(path))  # the template is always valid
+    path.write_text(text, encoding="utf-8")
+    print(f"wrote {path}; run it with: phalanx run {path}")
     return 0
 
 
@@ -86,6 +121,8 @@ def cmd_check(args) -> int:
     from ..scenarios import load_scenario
 
     s = load_scenario(args.scenario)
-    print(f"{s.source}: ok ({s.n_robots} robots, {len(s.leader.segments)} segments, "
+    leader = s.leader.summary() if hasattr(s.leader, "summary") else type(s.leader).__name__
+    changes = f", {len(s.changes)} formation changes" if s.changes else ""
+    print(f"{s.source}: ok ({s.n_robots} robots, leader: {leader}{changes}, "
           f"t_end {s.simulation.t_end:g} s)")
     return 0

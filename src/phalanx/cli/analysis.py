@@ -1,0 +1,56 @@
+"""Analysis commands on run folders: ``report`` and ``compare``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+ORDER = 30
+
+
+def register(sub) -> None:
+    report = sub.add_parser(
+        "report", help="write a run folder's self-contained HTML report",
+        description="Write one self-contained HTML file for a run folder (written by "
+        "'phalanx run'): the scenario, the figures, the metrics, the stability summary and "
+        "an animated replay. It loads nothing from the network.")
+    report.add_argument("run_dir", metavar="DIR", help="run folder")
+    report.add_argument("--out", metavar="FILE",
+                        help="output file (default: DIR/report.html; a folder: "
+                        "FILE/report.html)")
+    report.add_argument("--quiet", action="store_true", help="print nothing on success")
+    report.set_defaults(func=cmd_report)
+
+    compare = sub.add_parser(
+        "compare", help="compare run folders: metrics side by side, overlaid paths",
+        description="Print one table with the metrics of every run folder side by side, and "
+        "write the overlay figure compare_paths.png and compare_paths.svg (the paths of "
+        "every run's robots, and their position errors over time).")
+    compare.add_argument("run_dirs", metavar="DIR", nargs="+",
+                         help="run folders (at least two)")
+    compare.add_argument("--out", metavar="DIR",
+                         help="folder for compare_paths.png/.svg (default: the current "
+                         "folder)")
+    compare.set_defaults(func=cmd_compare)
+
+
+def cmd_report(args) -> int:
+    from ..report import write_report
+
+    path = write_report(args.run_dir, args.out)
+    if not args.quiet:
+        print(f"wrote {path}")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from ..compare import compare_runs, load_runs, save_compare_figure
+
+    out = Path(args.out) if args.out else Path(".")
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out: {out} exists and is not a folder")
+    runs = load_runs(args.run_dirs)
+    table, _ = compare_runs(runs)
+    written = save_compare_figure(runs, out)
+    print(table)
+    print(f"wrote {', '.join(str(p) for p in written)}")
+    return 0
