@@ -99,21 +99,24 @@ def figure_velocities(result, robot: str, title: str | None = None):
     return fig
 
 
-def figure_names(names) -> list[tuple[str, str, str | None]]:
-    """(file stem, kind, robot) of every figure that :func:`save_figures` writes."""
+def figure_names(names, robots: int | None = None) -> list[tuple[str, str, str | None]]:
+    """(file stem, kind, robot) of every figure that :func:`save_figures` writes: the paths,
+    then pose and velocities of the first ``robots`` robots (None: all)."""
     out = [("fig2_paths", "paths", None)]
-    for i, name in enumerate(names):
+    for i, name in enumerate(names[:robots]):
         out.append((f"fig{3 + 2 * i}_pose_{name}", "pose", name))
         out.append((f"fig{4 + 2 * i}_velocities_{name}", "velocities", name))
     return out
 
 
-def save_figures(result, folder, formats=("png",), dpi: int = 130) -> list[Path]:
-    """Write every figure of ``result`` into ``folder``; returns the written paths."""
+def save_figures(result, folder, formats=("png",), dpi: int = 130,
+                 robots: int | None = None) -> list[Path]:
+    """Write the figures of ``result`` into ``folder`` (per-robot figures for the first
+    ``robots`` robots, None: all); returns the written paths."""
     folder = Path(folder)
     makers = {"paths": figure_paths, "pose": figure_pose, "velocities": figure_velocities}
     written = []
-    for stem, kind, robot in figure_names(result.names):
+    for stem, kind, robot in figure_names(result.names, robots):
         safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in stem)
         fig = makers[kind](result, *([] if robot is None else [robot]))
         for ext in formats:

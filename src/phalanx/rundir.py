@@ -60,8 +60,11 @@ def atomic_directory(final):
         tmp.rename(final)
 
 
-def write_run(result, out, *, plots: bool = True, summary: list | None = None) -> Path:
-    """Write a complete run folder for ``result`` at ``out`` (atomically); returns ``out``."""
+def write_run(result, out, *, plots: bool = True, summary: list | None = None,
+              robot_figures: int | None = 12) -> Path:
+    """Write a complete run folder for ``result`` at ``out`` (atomically); returns ``out``.
+
+    ``robot_figures``: per-robot figures for the first that many robots (None: all)."""
     out = Path(out)
     with atomic_directory(out) as tmp:
         result.to_csv(tmp / "trajectory.csv")
@@ -80,7 +83,7 @@ def write_run(result, out, *, plots: bool = True, summary: list | None = None) -
         if plots:
             from .plots import save_figures
 
-            save_figures(result, tmp)
+            save_figures(result, tmp, robots=robot_figures)
     return out
 
 

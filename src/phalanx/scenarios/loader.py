@@ -27,7 +27,8 @@ from .schema import (
     SimulationConfig,
 )
 
-__all__ = ["load_scenario", "parse_scenario", "builtin_names", "builtin_path", "locate"]
+__all__ = ["load_scenario", "parse_scenario", "builtin_names", "builtin_path", "locate",
+           "template_text"]
 
 # Allowed keys of each table, with a short description of the allowed values.
 TOP_KEYS = {"name": "string", "description": "string", "simulation": "table",
@@ -55,6 +56,12 @@ def builtin_names() -> list[str]:
 def builtin_path(name: str):
     """The shipped file of built-in scenario ``name``."""
     return resources.files("phalanx.scenarios") / "builtin" / f"{name}.toml"
+
+
+def template_text(name: str) -> str:
+    """The commented scenario template, with its name set to ``name``."""
+    ref = resources.files("phalanx.scenarios") / "template.toml"
+    return ref.read_text(encoding="utf-8").replace("NAME", name)
 
 
 def load_scenario(source) -> Scenario:

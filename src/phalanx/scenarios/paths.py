@@ -91,6 +91,11 @@ class PathSpec:
                 raise ScenarioError(f"expected {what}, got {value!r}", key)
         self.reference()  # validates every value
 
+    def summary(self) -> str:
+        params = dict(self.params)
+        extra = f" ({params['kind']})" if "kind" in params else ""
+        return f"{self.kind}{extra} path, {params.get('direction', 'forward')}"
+
     def reference(self):
         """The reference object this spec describes."""
         try:

@@ -180,6 +180,10 @@ class LeaderSpec:
         if not isinstance(self.repeat, bool):
             raise ScenarioError(f"expected true or false, got {self.repeat!r}", "repeat")
 
+    def summary(self) -> str:
+        n = len(self.segments)
+        return f"{n} segment{'s' * (n != 1)}{', repeated' if self.repeat else ''}"
+
     def reference(self):
         """The :class:`~phalanx.references.SegmentsReference` this spec describes."""
         from ..references import SegmentsReference
