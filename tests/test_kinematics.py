@@ -13,7 +13,7 @@ EPS = np.finfo(float).eps
 
 
 def fl(lo, hi):
-    return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
+    return st.floats(lo, hi, allow_nan=False, allow_infinity=False, allow_subnormal=False)
 
 
 speeds = fl(-5.0, 5.0)
@@ -108,8 +108,8 @@ def test_rhs_is_the_derivative_of_the_step(th, v, w):
 @given(th=headings, v=speeds, w=rates)
 def test_rhs_satisfies_the_nonholonomic_constraint(th, v, w):
     xd, yd, thd = unicycle_rhs(th, v, w)
-    assert abs(xd * np.sin(th) - yd * np.cos(th)) <= 4 * EPS * abs(v)  # eq. (2)
-    assert np.hypot(xd, yd) == pytest.approx(abs(v), rel=4 * EPS, abs=0)
+    assert abs(xd * np.sin(th) - yd * np.cos(th)) <= 4 * EPS * abs(v) + 1e-300  # eq. (2)
+    assert np.hypot(xd, yd) == pytest.approx(abs(v), rel=4 * EPS, abs=1e-300)
     assert thd == w
 
 
@@ -154,16 +154,7 @@ def test_wrap_angle_is_idempotent(a):
     assert abs(wrap_angle(w) - w) <= 2 * EPS * np.pi or wrap_angle(w) == w
 
 
-WRAP_BUG = (
-    "wrap_angle(np.nextafter(np.pi, np.inf)) returns -pi, outside (-pi, pi]: "
-    "np.mod(pi - a, 2 pi) rounds to exactly 2 pi for pi - a = -4.4e-16"
-)
-
-
-@pytest.mark.parametrize(
-    "k",
-    [pytest.param(0, marks=pytest.mark.xfail(strict=True, reason=WRAP_BUG)), 1, -1, 2, -3],
-)
+@pytest.mark.parametrize("k", [0, 1, -1, 2, -3])
 def test_wrap_angle_excludes_minus_pi_near_odd_multiples(k):
     """Exactly at (2k+1) pi the result is pi; a few ulps around it the result must still lie
     in (-pi, pi]."""

@@ -16,7 +16,7 @@ START = (0.0, 0.0, np.pi / 2)
 
 
 def fl(lo, hi):
-    return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
+    return st.floats(lo, hi, allow_nan=False, allow_infinity=False, allow_subnormal=False)
 
 
 # -- independent SE(2) helpers (homogeneous matrices) ----------------------------------------

@@ -13,7 +13,7 @@ EPS = np.finfo(float).eps
 
 
 def fl(lo, hi):
-    return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
+    return st.floats(lo, hi, allow_nan=False, allow_infinity=False, allow_subnormal=False)
 
 
 commands = fl(-1e3, 1e3)
@@ -32,7 +32,8 @@ def test_never_exceeds_the_limits(v, w, v_max, w_max):
 def test_keeps_the_curvature_and_the_signs(v, w, v_max, w_max):
     v_s, w_s = saturate(v, w, v_max, w_max)
     # v_s/w_s = v/w, written without division: v_s w = w_s v up to rounding.
-    assert abs(v_s * w - w_s * v) <= 4 * EPS * max(abs(v_s * w), abs(w_s * v))
+    # (+ a tiny absolute term: w / delta may underflow into subnormals.)
+    assert abs(v_s * w - w_s * v) <= 4 * EPS * max(abs(v_s * w), abs(w_s * v)) + 1e-300
     assert np.sign(v_s) == np.sign(v)
     assert np.sign(w_s) == np.sign(w)
     # Scaled down, never up.
@@ -45,8 +46,8 @@ def test_scales_both_by_delta(v, w, v_max, w_max):
     delta = max(abs(v) / v_max, abs(w) / w_max, 1.0)
     assert saturation_factor(v, w, v_max, w_max) == delta
     v_s, w_s = saturate(v, w, v_max, w_max)
-    assert v_s == pytest.approx(v / delta, rel=4 * EPS, abs=0)
-    assert w_s == pytest.approx(w / delta, rel=4 * EPS, abs=0)
+    assert v_s == pytest.approx(v / delta, rel=4 * EPS, abs=1e-300)
+    assert w_s == pytest.approx(w / delta, rel=4 * EPS, abs=1e-300)
     if delta > 1.0:  # the binding component sits exactly on its limit
         assert abs(v_s) == v_max or abs(w_s) == w_max
 

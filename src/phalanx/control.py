@@ -73,8 +73,11 @@ def tracking_law(e_x, e_y, e_theta, v_f, omega_f, k_x, k_y, k_theta):
 
 
 def lyapunov(e_x, e_y, e_theta, k_y):
-    """Lyapunov function, eq. (13): ``V = e_x^2/2 + e_y^2/2 + (1 - cos e_theta)/k_y``."""
-    return 0.5 * (e_x * e_x + e_y * e_y) + (1.0 - np.cos(e_theta)) / k_y
+    """Lyapunov function, eq. (13): ``V = e_x^2/2 + e_y^2/2 + (1 - cos e_theta)/k_y``.
+
+    Computed with ``1 - cos a = 2 sin^2(a/2)``, which keeps full relative accuracy for small
+    errors."""
+    return 0.5 * (e_x * e_x + e_y * e_y) + 2.0 * np.sin(0.5 * e_theta) ** 2 / k_y
 
 
 def lyapunov_rate(e_x, e_y, e_theta, v, omega, v_f, omega_f, k_y):

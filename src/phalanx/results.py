@@ -35,6 +35,10 @@ class Result:
     scenario : the :class:`~phalanx.scenarios.Scenario` that was run (None if read back
         from a CSV).
     mode : "zoh" or "continuous".
+    final : the poses x, y, theta at t_end (whatever was recorded), each shaped like a state.
+    engine : the engine that ran it ("numpy" or "numba").
+
+    A batch run (:func:`~phalanx.simulation.simulate_batch`) has fields shaped (T, B, N).
     """
 
     t: np.ndarray
@@ -43,6 +47,8 @@ class Result:
     leader: dict = field(default_factory=dict)
     scenario: object = None
     mode: str = "zoh"
+    final: dict = field(default_factory=dict)
+    engine: str = "numpy"
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.data[name]
@@ -120,8 +126,14 @@ def summary_rows(result: Result, band: float = SETTLE_BAND) -> list[dict]:
     return rows
 
 
-def format_summary(rows: list[dict], band: float = SETTLE_BAND) -> str:
-    """The summary rows as a plain-text table."""
+def format_summary(rows: list[dict], band: float = SETTLE_BAND, most: int = 12) -> str:
+    """The summary rows as a plain-text table; past ``most`` robots, only the ``most`` with
+    the largest final error, and a line saying so."""
+    note = ""
+    if len(rows) > most:
+        worst = sorted(rows, key=lambda r: -r["final_error"])[:most]
+        note = f"\n({most} of {len(rows)} robots shown: those with the largest final error)"
+        rows = worst
     head = ("robot", "initial err (m)", "final err (m)", "max |omega| (rad/s)",
             f"settled < {band * 1e3:g} mm (s)")
     body = [(r["robot"], f"{r['initial_error']:.4g}", f"{r['final_error']:.3g}",
@@ -134,4 +146,4 @@ def format_summary(rows: list[dict], band: float = SETTLE_BAND) -> str:
     for b in body:
         lines.append("  ".join(c.ljust(w) if j == 0 else c.rjust(w)
                                for j, (c, w) in enumerate(zip(b, widths, strict=True))))
-    return "\n".join(lines)
+    return "\n".join(lines) + note

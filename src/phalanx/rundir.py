@@ -4,8 +4,9 @@ A run folder is the unit that later commands (report, compare, ...) work on.  It
 
 * ``trajectory.csv`` -- every robot at every recorded time (see :data:`phalanx.FIELDS`);
 * ``leader.csv`` -- the virtual leader at the same times;
-* ``run.json`` -- mode, the effective time settings (after command-line overrides), the
-  robot names and the summary;
+* ``final.csv`` -- every robot's pose at t_end (also when nothing else was recorded);
+* ``run.json`` -- mode, engine, the effective time settings (after command-line overrides),
+  the robot names and the summary;
 * ``scenario.toml`` -- the scenario's TOML text as read (when it came from a file);
 * the figures.
 
@@ -66,11 +67,19 @@ def write_run(result, out, *, plots: bool = True, summary: list | None = None,
 
     ``robot_figures``: per-robot figures for the first that many robots (None: all)."""
     out = Path(out)
+    if result.data and result["x"].ndim != 2:
+        raise ValueError("a batch result (fields shaped (T, B, N)) has no run folder; "
+                         "save its arrays with numpy instead")
+    recorded = len(result.t) > 0
     with atomic_directory(out) as tmp:
-        result.to_csv(tmp / "trajectory.csv")
-        result.leader_to_csv(tmp / "leader.csv")
+        if recorded:
+            result.to_csv(tmp / "trajectory.csv")
+            result.leader_to_csv(tmp / "leader.csv")
+        if result.final:
+            _write_final(result, tmp / "final.csv")
         scen = result.scenario
-        info = {"mode": result.mode, "robots": list(result.names)}
+        info = {"mode": result.mode, "engine": result.engine, "robots": list(result.names),
+                "records": len(result.t)}
         if scen is not None:
             s = scen.simulation
             info.update(name=scen.name, description=scen.description, source=scen.source,
@@ -80,11 +89,20 @@ def write_run(result, out, *, plots: bool = True, summary: list | None = None,
         if scen is not None and scen.text is not None:
             (tmp / "scenario.toml").write_text(scen.text, encoding="utf-8")
         (tmp / "run.json").write_text(json.dumps(info, indent=2) + "\n", encoding="utf-8")
-        if plots:
+        if plots and len(result.t) > 1:
             from .plots import save_figures
 
             save_figures(result, tmp, robots=robot_figures)
     return out
+
+
+def _write_final(result, path) -> None:
+    """final.csv: each robot's pose at t_end (written whatever was recorded)."""
+    lines = ["robot,x,y,theta"]
+    for i, name in enumerate(result.names):
+        lines.append(f"{name}," + ",".join(repr(float(result.final[k][i]))
+                                          for k in ("x", "y", "theta")))
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
 def load_run(folder):

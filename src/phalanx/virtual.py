@@ -132,7 +132,10 @@ def virtual_robots(
     if time_axis is None:
         phi = np.where(defined, phi, phi_last)
     else:
-        phi = hold_last(phi, defined, phi_last, axis=time_axis)
+        held = np.expand_dims(phi_last, time_axis) if np.ndim(phi_last) else phi_last
+        full = np.broadcast_shapes(phi.shape, np.shape(held))
+        phi = hold_last(np.broadcast_to(phi, full), np.broadcast_to(defined, full), phi_last,
+                        axis=time_axis)
     # Eq. (7), exact general form.
     safe = np.where(moving, speed2, 1.0)
     omega_f = np.where(moving, w + (qx * qy_dot - qy * qx_dot) / safe, w)

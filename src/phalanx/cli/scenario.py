@@ -24,6 +24,10 @@ def register(sub) -> None:
     run.add_argument("--record-dt", type=number, metavar="S",
                      help="recording period, s (a whole multiple of dt)")
     run.add_argument("--mode", choices=("zoh", "continuous"), help="simulation mode")
+    run.add_argument("--engine", choices=("auto", "numpy", "numba"), default="auto",
+                     help="zoh engine (default auto: numba, extra [fast], for large runs)")
+    run.add_argument("--record", choices=("every", "final", "none"), default="every",
+                     help="record every record_dt (default), only t_end, or nothing")
     run.add_argument("--no-plots", action="store_true", help="write data only, no figures")
     run.add_argument("--robot-figures", default="12", metavar="N|all",
                      help="per-robot figures for the first N robots (default 12) or all")
@@ -70,15 +74,16 @@ def cmd_run(args) -> int:
 
     scenario = load_with_overrides(args)
     out = Path(args.out) if args.out else Path("out") / _safe_name(scenario.name)
-    result = simulate(scenario, progress=None)
-    rows = summary_rows(result)
+    result = simulate(scenario, engine=args.engine, record=args.record, progress=None)
+    rows = summary_rows(result) if len(result.t) else None
     figures = _robot_figures(args.robot_figures)
     write_run(result, out, plots=not args.no_plots, summary=rows, robot_figures=figures)
     if not args.quiet:
         sim = scenario.simulation
         print(f"{scenario.name}: {len(result.names)} robots, t = 0..{sim.t_end:g} s, "
               f"dt = {sim.dt:g} s, mode {result.mode}")
-        print(format_summary(rows))
+        print(format_summary(rows) if rows else "nothing recorded (--record none); "
+              "final poses in final.csv")
         print(f"wrote {out}")
     return 0
 

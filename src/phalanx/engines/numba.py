@@ -1,0 +1,152 @@
+"""The numba engine: the zero-order-hold closed loop fused into one compiled kernel.
+
+Per chunk of steps, the virtual leader's samples (and, for changing offsets, the offsets and
+their rates) are evaluated with numpy; then one kernel runs, for every robot in parallel and
+every step of the chunk in turn: the virtual robot (eqs. 4-8, with the held heading offset),
+the tracking error (9), the law (11), (15), the saturation (3), the recording and the exact
+step of eq. (1).  The formulas are those of the numpy functions, in the same order, so the two
+engines agree to rounding (tested to 1e-12).  Compiled on first use and cached on disk.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..offsets import ConstantOffsets
+from ..results import FIELDS
+from ..simulation.loop import leader_at
+from ..virtual import SPEED_EPS
+
+__all__ = ["run_zoh"]
+
+try:
+    import numba
+except ImportError as exc:  # pragma: no cover - exercised only without the extra
+    raise ImportError("the numba engine needs numba: pip install 'phalanx[fast]'") from exc
+
+_CHUNK = 1 << 21  # steps x robots per kernel call
+_PARALLEL_MIN = 256  # robots from which the parallel kernel pays off
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+
+
+def _kernel(lead, off, varying, dts, recrow, kx, ky, kth, vmax, wmax, sat,
+            x, y, th, phi, out):
+    """Advance every robot over one chunk.  lead: (7, K) leader samples; off: (6, K or 1, M)
+    offsets and rates; dts: (K,) step lengths (0: no step); recrow: (K,) output row or -1;
+    per-robot (M,) arrays; out: (14, R, M)."""
+    m = x.shape[0]
+    n_steps = dts.shape[0]
+    for i in numba.prange(m):
+        xi, yi, ti, ph = x[i], y[i], th[i], phi[i]
+        for k in range(n_steps):
+            kk = k if varying else 0
+            lx, ly = off[0, kk, i], off[1, kk, i]
+            lxd, lyd, lxdd, lydd = off[2, kk, i], off[3, kk, i], off[4, kk, i], off[5, kk, i]
+            xl, yl, tl, vl, wl, vdl, wdl = (lead[0, k], lead[1, k], lead[2, k], lead[3, k],
+                                             lead[4, k], lead[5, k], lead[6, k])
+            # eqs. (4)-(8): the virtual robot
+            c, s = math.cos(tl), math.sin(tl)
+            xf = xl + c * lx - s * ly
+            yf = yl + s * lx + c * ly
+            qx = vl - wl * ly + lxd
+            qy = wl * lx + lyd
+            qxd = vdl - wdl * ly - wl * lyd + lxdd
+            qyd = wdl * lx + wl * lxd + lydd
+            speed2 = qx * qx + qy * qy
+            speed = math.sqrt(speed2)
+            if speed > SPEED_EPS:
+                sign = 1.0 if qx >= 0.0 else -1.0
+                ph = math.atan2(sign * qy, sign * qx)
+                vf = sign * speed
+                wf = wl + (qx * qyd - qy * qxd) / speed2
+            else:
+                vf = 0.0
+                wf = wl
+                if math.hypot(qxd, qyd) > SPEED_EPS:
+                    sd = 1.0 if qxd >= 0.0 else -1.0
+                    ph = math.atan2(sd * qyd, sd * qxd)
+            tf = tl + ph
+            # eq. (9): tracking error
+            dx, dy = xf - xi, yf - yi
+            ct, st = math.cos(ti), math.sin(ti)
+            ex = ct * dx + st * dy
+            ey = -st * dx + ct * dy
+            eth = _PI - ((_PI - (tf - ti)) % _TWO_PI)
+            if eth <= -_PI:
+                eth += _TWO_PI
+            # eqs. (11), (15), then (3)
+            v = kx[i] * ex + vf * math.cos(eth)
+            w = wf + vf * ky[i] * ey + kth[i] * ky[i] * math.sin(eth)
+            if sat:
+                rv = abs(v) / vmax[i]
+                rw = abs(w) / wmax[i]
+                delta = max(max(rv, rw), 1.0)
+                v = math.copysign(vmax[i], v) if rv >= delta else v / delta
+                w = math.copysign(wmax[i], w) if rw >= delta else w / delta
+            r = recrow[k]
+            if r >= 0:
+                out[0, r, i], out[1, r, i], out[2, r, i] = xi, yi, ti
+                out[3, r, i], out[4, r, i], out[5, r, i] = xf, yf, tf
+                out[6, r, i], out[7, r, i], out[8, r, i], out[9, r, i] = v, w, vf, wf
+                out[10, r, i], out[11, r, i], out[12, r, i] = ex, ey, eth
+                sh = math.sin(0.5 * eth)
+                out[13, r, i] = 0.5 * (ex * ex + ey * ey) + 2.0 * sh * sh / ky[i]
+            # eq. (1): exact step (the chord form, numpy.sinc as numpy computes it)
+            dt = dts[k]
+            if dt > 0.0:
+                half = 0.5 * w * dt
+                u = half / _PI
+                yv = _PI * (u if u != 0.0 else 1.0e-20)
+                chord = v * dt * (math.sin(yv) / yv)
+                mid = ti + half
+                xi = xi + chord * math.cos(mid)
+                yi = yi + chord * math.sin(mid)
+                ti = ti + 2.0 * half
+        x[i], y[i], th[i], phi[i] = xi, yi, ti, ph
+
+
+_serial = numba.njit(cache=True, nogil=True)(_kernel)
+_parallel = numba.njit(cache=True, nogil=True, parallel=True)(_kernel)
+
+
+def _flat(a, shape):
+    return np.ascontiguousarray(np.broadcast_to(a, shape), dtype=float).reshape(-1)
+
+
+def run_zoh(reference, p, t, rec, pose, t_end, recorder, bar):
+    """Same contract as :func:`phalanx.engines.numpy.run_zoh`."""
+    shape = p.shape
+    m = int(np.prod(shape))
+    x, y, th = (_flat(a, shape).copy() for a in pose)
+    phi = np.zeros(m)
+    kx, ky, kth = (_flat(a, shape) for a in (p.k_x, p.k_y, p.k_theta))
+    vmax, wmax = _flat(p.v_max, shape), _flat(p.omega_max, shape)
+    sat = bool(p.saturates)
+    varying = not isinstance(p.offsets, ConstantOffsets)
+    if not varying:
+        o = p.offsets.evaluate(0.0)
+        off = np.stack([_flat(a, shape) for a in o])[:, None, :]
+    kernel = _parallel if m >= _PARALLEL_MIN else _serial
+    tail = (1,) * len(shape)
+    chunk = max(1, _CHUNK // m) if not varying else max(1, (1 << 20) // m)
+    dt_all = np.append(np.diff(t), 0.0)
+    for k0 in range(0, len(t), chunk):
+        tc = t[k0:k0 + chunk]
+        lead = np.stack([np.asarray(a, dtype=float) for a in
+                         leader_at(reference, tc, t_end)])
+        if varying:
+            o = p.offsets.evaluate(tc.reshape((-1,) + tail))
+            off = np.stack([np.ascontiguousarray(np.broadcast_to(a, (len(tc),) + shape))
+                            .reshape(len(tc), m) for a in o])
+        rc = rec[k0:k0 + chunk]
+        recrow = np.where(rc, np.cumsum(rc) - 1, -1).astype(np.int64)
+        out = np.empty((len(FIELDS), int(rc.sum()), m))
+        kernel(lead, off, varying, dt_all[k0:k0 + chunk], recrow, kx, ky, kth, vmax, wmax,
+               sat, x, y, th, phi, out)
+        if out.shape[1]:
+            recorder.append({f: out[j].reshape((-1,) + shape) for j, f in enumerate(FIELDS)})
+        bar.update(len(tc))
+    return tuple(a.reshape(shape) for a in (x, y, th)), phi.reshape(shape)

@@ -1,0 +1,186 @@
+"""``simulate`` and ``simulate_batch``: the thin facade over modes, engines and recorders."""
+
+from __future__ import annotations
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from ..offsets import ConstantOffsets
+from ..results import LEADER_FIELDS, Result
+from .loop import LoopParams, initial_poses, leader_at, record_mask, time_grid
+from .recording import make_recorder
+
+__all__ = ["simulate", "simulate_batch", "ENGINES", "RECORD_MODES", "AUTO_NUMBA_MIN"]
+
+ENGINES = ("auto", "numpy", "numba")
+RECORD_MODES = ("every", "final", "none")
+
+
+#: Robot-steps from which engine="auto" prefers numba: below it, importing numba and loading
+#: its cached kernel (~0.7 s) costs more than the numpy loop saves.
+AUTO_NUMBA_MIN = 100_000
+
+
+def _choose_engine(engine: str, mode: str, robot_steps: int = AUTO_NUMBA_MIN) -> str:
+    from ..engines import numba_available
+
+    if engine not in ENGINES:
+        raise ValueError(f"engine: must be one of {', '.join(ENGINES)}, got {engine!r}")
+    if mode == "continuous":
+        if engine == "numba":
+            raise ValueError("engine: the numba engine runs mode 'zoh' only; the continuous "
+                             "mode uses scipy's ODE solver")
+        return "numpy"
+    if engine == "numba" and not numba_available():
+        raise ValueError("engine: numba is not installed; install it with "
+                         "pip install 'phalanx[fast]'")
+    if engine == "auto":
+        return "numba" if robot_steps >= AUTO_NUMBA_MIN and numba_available() else "numpy"
+    return engine
+
+
+def _run(scenario, params: LoopParams, pose, *, mode, engine, record, record_dir, progress,
+         names=None) -> Result:
+    sim = scenario.simulation
+    mode = mode or sim.mode
+    if mode not in ("zoh", "continuous"):
+        raise ValueError(f"mode: must be 'zoh' or 'continuous', got {mode!r}")
+    if record not in RECORD_MODES:
+        raise ValueError(f"record: must be one of {', '.join(RECORD_MODES)}, got {record!r}")
+    reference = scenario.reference()
+    t = time_grid(sim.t_end, sim.dt)
+    engine = _choose_engine(engine, mode, len(t) * int(np.prod(params.shape)))
+    rec = record_mask(len(t), sim.record_every, record)
+    recorder = make_recorder(int(rec.sum()), params.shape, record_dir)
+    bar = tqdm(total=len(t), disable=(None if progress is None else not progress),
+               unit="step", desc=f"{scenario.name} ({mode}, {engine})", leave=False)
+    with bar:
+        if mode == "continuous":
+            from .continuous import run_continuous
+
+            final, _ = run_continuous(reference, params, t[rec], pose, sim.t_end, recorder,
+                                      bar)
+        elif engine == "numba":
+            from ..engines.numba import run_zoh
+
+            final, _ = run_zoh(reference, params, t, rec, pose, sim.t_end, recorder, bar)
+        else:
+            from ..engines.numpy import run_zoh
+
+            final, _ = run_zoh(reference, params, t, rec, pose, sim.t_end, recorder, bar)
+    t_rec = t[rec]
+    lead = leader_at(reference, t_rec, sim.t_end)
+    leader = {f: np.asarray(getattr(lead, f), dtype=float) for f in LEADER_FIELDS}
+    return Result(t=t_rec, names=names or scenario.names, data=recorder.finish(),
+                  leader=leader, scenario=scenario, mode=mode,
+                  final=dict(zip(("x", "y", "theta"), final, strict=True)), engine=engine)
+
+
+def simulate(scenario, *, mode: str | None = None, engine: str = "auto",
+             record: str = "every", record_dir=None, progress: bool | None = False) -> Result:
+    """Simulate a :class:`~phalanx.scenarios.Scenario`.
+
+    Parameters
+    ----------
+    scenario : the scenario (see :func:`phalanx.load_scenario`); change its time settings
+        with ``scenario.with_simulation(dt=..., t_end=...)``.
+    mode : "zoh" or "continuous"; default: the scenario's ``simulation.mode``.
+    engine : "auto", "numpy" or "numba".  "auto" takes numba (extra ``[fast]``) where it is
+        installed and the run has at least :data:`AUTO_NUMBA_MIN` robot-steps, else numpy.
+    record : "every" (every record_dt and t_end), "final" (t_end only) or "none"; the final
+        poses are in ``result.final`` whatever is recorded.
+    record_dir : stream the recorded samples to ``<record_dir>/<field>.npy`` instead of
+        memory (memory stays bounded by one chunk); the result reads them memory-mapped.
+    progress : show a progress bar (tqdm) on stderr; None shows it only on a terminal.
+
+    Returns
+    -------
+    Result with every recorded field shaped (T, N).
+    """
+    params = LoopParams.from_scenario(scenario)
+    pose = initial_poses(scenario, scenario.reference(), params)
+    return _run(scenario, params, pose, mode=mode, engine=engine, record=record,
+                record_dir=record_dir, progress=progress)
+
+
+def _batched(name: str, value, n: int, b: int | None):
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.ndim != 2 or arr.shape[1] not in (1, n) or (b is not None and arr.shape[0] != b):
+        want = f"({b if b is not None else 'B'},) or ({b if b is not None else 'B'}, {n})"
+        raise ValueError(f"{name}: expected an array shaped {want}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)) and not name.startswith(("v_max", "omega_max")):
+        raise ValueError(f"{name}: expected finite numbers")
+    return np.broadcast_to(arr, (arr.shape[0], n))
+
+
+def simulate_batch(scenario, *, starts=None, gains=None, limits=None, offsets=None,
+                   mode: str | None = None, engine: str = "auto", record: str = "every",
+                   record_dir=None, progress: bool | None = False) -> Result:
+    """Simulate B variants of a scenario at once, as one (B, N) array of robots.
+
+    Each variant shares the scenario's virtual leader and time settings and may change:
+
+    starts : (B, N, 3) initial poses (x, y, theta).
+    gains : mapping ``{"k_x": ..., "k_y": ..., "k_theta": ...}`` of arrays shaped (B,) or
+        (B, N); missing gains keep the scenario's.
+    limits : mapping ``{"v_max": ..., "omega_max": ...}`` likewise (``inf``: no limit).
+    offsets : (B, N, 2) constant offsets (l_x, l_y), replacing the scenario's.
+
+    B is taken from the arrays given (they must agree).  Returns a Result whose fields are
+    shaped (T, B, N); ``result.final`` holds the final poses (B, N).
+    """
+    n = scenario.n_robots
+    sizes = set()
+    if starts is not None:
+        starts = np.asarray(starts, dtype=float)
+        if starts.ndim != 3 or starts.shape[1:] != (n, 3) or not np.all(np.isfinite(starts)):
+            raise ValueError(f"starts: expected finite poses shaped (B, {n}, 3), got "
+                             f"{starts.shape}")
+        sizes.add(starts.shape[0])
+    if offsets is not None:
+        offsets = np.asarray(offsets, dtype=float)
+        if offsets.ndim != 3 or offsets.shape[1:] != (n, 2) or not np.all(np.isfinite(offsets)):
+            raise ValueError(f"offsets: expected finite offsets shaped (B, {n}, 2), got "
+                             f"{offsets.shape}")
+        sizes.add(offsets.shape[0])
+    for table, keys in ((gains or {}, ("k_x", "k_y", "k_theta")),
+                        (limits or {}, ("v_max", "omega_max"))):
+        for key in table:
+            if key not in keys:
+                raise ValueError(f"{key}: unknown; expected one of {', '.join(keys)}")
+            sizes.add(np.shape(table[key])[0] if np.ndim(table[key]) else None)
+    sizes.discard(None)
+    if len(sizes) != 1:
+        raise ValueError("the batch size B must be given by at least one array, and all "
+                         f"arrays must agree on it (got {sorted(sizes)})")
+    (b,) = sizes
+    base = LoopParams.from_scenario(scenario)
+    arrays = {}
+    for key in ("k_x", "k_y", "k_theta", "v_max", "omega_max"):
+        table = gains if key.startswith("k_") else limits
+        if table and key in table:
+            arrays[key] = np.array(_batched(key, table[key], n, b))
+            if key.startswith("k_") and np.any(arrays[key] <= 0):
+                raise ValueError(f"{key}: gains must be > 0")
+            if not key.startswith("k_") and np.any(~(arrays[key] > 0)):
+                raise ValueError(f"{key}: limits must be > 0")
+        else:
+            arrays[key] = np.broadcast_to(getattr(base, key), (b, n)).copy()
+    model = base.offsets if offsets is None else ConstantOffsets(offsets[..., 0].copy(),
+                                                                 offsets[..., 1].copy())
+    params = LoopParams(model, **arrays)
+    x0, y0, th0 = initial_poses(scenario, scenario.reference(), base)
+    if offsets is not None and starts is None:
+        # robots without a start sit on their (variant's) virtual robot at t = 0
+        vr = params.virtual(scenario.reference().evaluate(0.0), 0.0, 0.0)
+        free = np.array([r.start is None for r in scenario.robots])
+        x0 = np.where(free, vr.x, x0)
+        y0 = np.where(free, vr.y, y0)
+        th0 = np.where(free, vr.theta, th0)
+    if starts is not None:
+        x0, y0, th0 = starts[..., 0], starts[..., 1], starts[..., 2]
+    pose = tuple(np.broadcast_to(a, (b, n)).copy() for a in (x0, y0, th0))
+    return _run(scenario, params, pose, mode=mode, engine=engine, record=record,
+                record_dir=record_dir, progress=progress)

@@ -1,0 +1,68 @@
+"""Recorders: where the recorded samples go, chunk by chunk.
+
+Engines hand a recorder the samples of each chunk of steps (arrays shaped
+``(rows, *state_shape)`` per field).  :class:`MemoryRecorder` keeps them in preallocated
+arrays; :class:`DiskRecorder` streams them into one ``.npy`` file per field (the header
+written up front with the final shape, rows appended as they come), so memory stays bounded
+by one chunk however long the run, and the result reads them back memory-mapped.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..results import FIELDS
+
+__all__ = ["MemoryRecorder", "DiskRecorder", "make_recorder"]
+
+
+class MemoryRecorder:
+    """Recorded fields in memory, each shaped (rows, *state_shape)."""
+
+    def __init__(self, rows: int, shape: tuple):
+        self.data = {f: np.empty((rows,) + tuple(shape)) for f in FIELDS}
+        self.row = 0
+
+    def append(self, chunk: dict) -> None:
+        m = len(chunk["x"])
+        for f in FIELDS:
+            self.data[f][self.row:self.row + m] = chunk[f]
+        self.row += m
+
+    def finish(self) -> dict:
+        return self.data
+
+
+class DiskRecorder:
+    """Recorded fields streamed to ``folder/<field>.npy`` (float64, C order)."""
+
+    def __init__(self, folder, rows: int, shape: tuple):
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.shape = (rows,) + tuple(shape)
+        self.files = {}
+        for f in FIELDS:
+            fh = open(self.folder / f"{f}.npy", "wb")  # noqa: SIM115 - closed in finish()
+            np.lib.format.write_array_header_1_0(
+                fh, {"descr": "<f8", "fortran_order": False, "shape": self.shape})
+            self.files[f] = fh
+        self.row = 0
+
+    def append(self, chunk: dict) -> None:
+        for f in FIELDS:
+            self.files[f].write(np.ascontiguousarray(chunk[f], dtype="<f8").tobytes())
+        self.row += len(chunk["x"])
+
+    def finish(self) -> dict:
+        for fh in self.files.values():
+            fh.close()
+        if self.row != self.shape[0]:
+            raise RuntimeError(f"recorded {self.row} rows, expected {self.shape[0]}")
+        return {f: np.load(self.folder / f"{f}.npy", mmap_mode="r") for f in FIELDS}
+
+
+def make_recorder(rows: int, shape: tuple, folder=None):
+    """A DiskRecorder into ``folder`` if given, else a MemoryRecorder."""
+    return MemoryRecorder(rows, shape) if folder is None else DiskRecorder(folder, rows, shape)
