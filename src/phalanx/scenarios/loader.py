@@ -16,6 +16,7 @@ from pathlib import Path
 
 from .builders import CHANGE_KEYS, FORMATION_KEYS, build_formation, formation_targets, place_starts
 from .paths import PATH_KEYS, PLACEMENT_KEYS, PathSpec
+from .realism import EVENT_KEYS, FAULT_KEYS, MODEL_KEYS, Event, FaultSpec, ModelSpec
 from .schema import (
     Gains,
     LeaderSpec,
@@ -33,9 +34,11 @@ __all__ = ["load_scenario", "parse_scenario", "builtin_names", "builtin_path", "
 # Allowed keys of each table, with a short description of the allowed values.
 TOP_KEYS = {"name": "string", "description": "string", "simulation": "table",
             "controller": "table", "limits": "table", "leader": "table",
-            "robots": "array of tables", "metrics": "table", "formation": "table"}
+            "robots": "array of tables", "metrics": "table", "formation": "table",
+            "model": "table", "faults": "table", "events": "array of tables"}
 SIMULATION_KEYS = {"t_end": "number > 0 (s)", "dt": "number > 0 (s)",
-                   "record_dt": "number > 0 (s)", "mode": "'zoh' or 'continuous'"}
+                   "record_dt": "number > 0 (s)", "mode": "'zoh' or 'continuous'",
+                   "plant_dt": "number > 0 (s), dividing dt"}
 CONTROLLER_KEYS = {"k_x": "number > 0", "k_y": "number > 0", "k_theta": "number > 0"}
 LIMITS_KEYS = {"v_max": "number > 0 (m/s)", "omega_max": "number > 0 (rad/s)"}
 LEADER_KEYS = {"start": "[x, y, theta] (m, m, rad)", "repeat": "true or false",
@@ -44,7 +47,10 @@ SEGMENT_KEYS = {"duration": "number > 0 (s)", "v": "number (m/s)", "omega": "num
 METRICS_KEYS = {"settle_band": "number > 0 (m)", "robot_radius": "number > 0 (m)"}
 ROBOT_KEYS = {"name": "string", "offset": "[l_x, l_y] (m)",
               "start": "[x, y, theta] (m, m, rad) or 'on-formation'",
-              "gains": "table {k_x, k_y, k_theta}", "limits": "table {v_max, omega_max}"}
+              "gains": "table {k_x, k_y, k_theta}", "limits": "table {v_max, omega_max}",
+              "faults": "table, as [faults]",
+              "reference": "'virtual-leader' or 'actual-leader'",
+              "leader": "robot name, for reference = 'actual-leader'"}
 
 
 def builtin_names() -> list[str]:
@@ -157,6 +163,7 @@ def _build(data: dict, stem: str, file: str) -> Scenario:
     metrics = _within("metrics", MetricsConfig, **met)
 
     leader = _build_leader(data["leader"])
+    model, faults, events = _build_realism(data)
 
     rule, changes, feedforward = {}, [], True
     if has_formation:
@@ -174,14 +181,14 @@ def _build(data: dict, stem: str, file: str) -> Scenario:
             _check_keys(ch, CHANGE_KEYS, f"formation.changes[{i}]",
                         required=("at", "duration"))
         changes = formation_targets(tables, len(robots))
-        robots = _refine_robots(robots, data.get("robots", []), controller, limits)
+        robots = _refine_robots(robots, data.get("robots", []), controller, limits, faults)
     else:
-        robots = _explicit_robots(data["robots"], controller, limits)
+        robots = _explicit_robots(data["robots"], controller, limits, faults)
 
     scenario = Scenario(simulation=simulation, leader=leader, robots=tuple(robots),
                         controller=controller, limits=limits, metrics=metrics, name=name,
                         description=description, source=file, changes=tuple(changes),
-                        feedforward=feedforward)
+                        feedforward=feedforward, model=model, faults=faults, events=events)
     return place_starts(scenario, rule)
 
 
@@ -212,9 +219,39 @@ def _build_leader(lead):
                    {k: v for k, v in lead.items() if k != "path"})
 
 
-def _robot_overrides(rob: dict, controller, limits) -> dict:
-    """Per-robot gains and limits tables, merged over the scenario's."""
+def _build_realism(data: dict):
+    """[model], [faults] and [[events]]."""
+    model = faults = None
+    if "model" in data:
+        table = data["model"]
+        if not isinstance(table, dict):
+            raise ScenarioError("expected a table", "model")
+        kind = table.get("type", "unicycle")
+        known = MODEL_KEYS.get(kind, {k: v for keys in MODEL_KEYS.values()
+                                      for k, v in keys.items()})
+        _check_keys(table, {"type": "model type"} | known, "model")
+        model = _within("model", ModelSpec, kind, {k: v for k, v in table.items()
+                                                   if k != "type"})
+    if "faults" in data:
+        _check_keys(data["faults"], FAULT_KEYS, "faults")
+        faults = _within("faults", FaultSpec, **data["faults"])
+    tables = data.get("events", [])
+    if not isinstance(tables, list):
+        raise ScenarioError("expected an array of tables ([[events]])", "events")
+    events = []
+    for i, ev in enumerate(tables):
+        _check_keys(ev, EVENT_KEYS, f"events[{i}]", required=("type", "robot"))
+        events.append(_within(f"events[{i}]", Event, **ev))
+    return model, faults, tuple(events)
+
+
+def _robot_overrides(rob: dict, controller, limits, faults=None) -> dict:
+    """Per-robot gains, limits and faults tables, merged over the scenario's."""
     out = {}
+    if "faults" in rob:
+        _check_keys(rob["faults"], FAULT_KEYS, "faults")
+        base = asdict(faults) if faults is not None else {}
+        out["faults"] = _within("faults", FaultSpec, **{**base, **rob["faults"]})
     if "gains" in rob:
         _check_keys(rob["gains"], CONTROLLER_KEYS, "gains")
         out["gains"] = _within("gains", Gains, **{**asdict(controller), **rob["gains"]})
@@ -229,22 +266,23 @@ def _start(value):
     return None if value == "on-formation" else value
 
 
-def _explicit_robots(robots_data, controller, limits) -> list:
+def _explicit_robots(robots_data, controller, limits, faults=None) -> list:
     if not isinstance(robots_data, list):
         raise ScenarioError("expected an array of tables ([[robots]])", "robots")
     robots = []
     for i, rob in enumerate(robots_data):
         _check_keys(rob, ROBOT_KEYS, f"robots[{i}]", required=("offset",))
-        kwargs = {k: v for k, v in rob.items() if k not in ("gains", "limits")}
+        kwargs = {k: v for k, v in rob.items() if k not in ("gains", "limits", "faults")}
         kwargs.setdefault("name", f"r{i}")
         kwargs["start"] = _start(kwargs.get("start"))
-        kwargs.update(_within(f"robots[{i}]", _robot_overrides, rob, controller, limits))
+        kwargs.update(_within(f"robots[{i}]", _robot_overrides, rob, controller, limits,
+                              faults))
         robots.append(_within(f"robots[{i}]", RobotSpec, **kwargs))
     return robots
 
 
-def _refine_robots(generated: list, robots_data, controller, limits) -> list:
-    """[[robots]] next to [formation]: per-robot start, gains and limits, by name."""
+def _refine_robots(generated: list, robots_data, controller, limits, faults=None) -> list:
+    """[[robots]] next to [formation]: per-robot settings (all but the offset), by name."""
     if not isinstance(robots_data, list):
         raise ScenarioError("expected an array of tables ([[robots]])", "robots")
     index = {r.name: i for i, r in enumerate(generated)}
@@ -253,7 +291,7 @@ def _refine_robots(generated: list, robots_data, controller, limits) -> list:
         allowed = {k: v for k, v in ROBOT_KEYS.items() if k != "offset"}
         if "offset" in rob:
             raise ScenarioError("with [formation] the offsets come from the shape; a "
-                                "[[robots]] table may set only name, start, gains, limits",
+                                "[[robots]] table may set every robot key but offset",
                                 f"robots[{i}].offset")
         _check_keys(rob, allowed, f"robots[{i}]", required=("name",))
         name = rob["name"]
@@ -263,9 +301,12 @@ def _refine_robots(generated: list, robots_data, controller, limits) -> list:
             raise ScenarioError(f"no robot of the formation is named {name!r}{hint}",
                                 f"robots[{i}].name")
         j = index[name]
-        changes = _within(f"robots[{i}]", _robot_overrides, rob, controller, limits)
+        changes = _within(f"robots[{i}]", _robot_overrides, rob, controller, limits, faults)
         if "start" in rob:
             changes["start"] = _start(rob["start"])
+        for key in ("reference", "leader"):
+            if key in rob:
+                changes[key] = rob[key]
         out[j] = _within(f"robots[{i}]", replace, out[j], **changes)
     return out
 

@@ -78,13 +78,15 @@ def vector(key: str, value, length: int, names: str) -> tuple[float, ...]:
 
 @dataclass(frozen=True)
 class SimulationConfig:
-    """Time settings.  t_end, dt and record_dt in s; record_dt defaults to dt and must be a
-    whole multiple of it.  mode: "zoh" (sampled control, exact plant step) or "continuous"."""
+    """Time settings.  t_end, dt (the control period) and record_dt in s; record_dt defaults
+    to dt and must be a whole multiple of it; plant_dt (the plant's integration step) defaults
+    to dt and must divide it.  mode: "zoh" (sampled control) or "continuous"."""
 
     t_end: float
     dt: float = 0.01
     record_dt: float | None = None
     mode: str = "zoh"
+    plant_dt: float | None = None
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -100,6 +102,18 @@ class SimulationConfig:
         if self.mode not in MODES:
             raise ScenarioError(
                 f"must be one of {', '.join(map(repr, MODES))}, got {self.mode!r}", "mode")
+        plant = self.dt if self.plant_dt is None else number(
+            "plant_dt", self.plant_dt, "s", positive=True)
+        ratio = self.dt / plant
+        if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+            raise ScenarioError(f"must divide the control period dt ({self.dt!r} s) a whole "
+                                f"number of times, got {plant!r}", "plant_dt")
+        set_(self, "plant_dt", plant)
+
+    @property
+    def plant_steps(self) -> int:
+        """Plant steps per control period."""
+        return int(round(self.dt / self.plant_dt))
 
     @property
     def record_every(self) -> int:
@@ -195,13 +209,19 @@ class LeaderSpec:
 class RobotSpec:
     """One robot: name, offset (l_x, l_y) in m in the virtual leader's frame, and start pose
     (x m, y m, theta rad); ``start=None`` puts it exactly on its virtual robot at t = 0.
-    ``gains`` and ``limits``, if given, override the scenario's for this robot."""
+    ``gains``, ``limits`` and ``faults``, if given, override the scenario's for this robot.
+    ``reference``: "virtual-leader" (the paper's scheme: track the offset of the virtual
+    leader) or "actual-leader" (the classic scheme: the offset is taken from the measured
+    pose and velocities of the robot named ``leader``)."""
 
     name: str
     offset: tuple = (0.0, 0.0)
     start: tuple | None = None
     gains: Gains | None = None
     limits: Limits | None = None
+    faults: object = None
+    reference: str = "virtual-leader"
+    leader: str | None = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name.strip():
@@ -216,6 +236,12 @@ class RobotSpec:
             value = getattr(self, key)
             if value is not None and not isinstance(value, kind):
                 raise ScenarioError(f"expected a {kind.__name__}, got {value!r}", key)
+        if self.reference not in ("virtual-leader", "actual-leader"):
+            raise ScenarioError("must be 'virtual-leader' or 'actual-leader', got "
+                                f"{self.reference!r}", "reference")
+        if (self.reference == "actual-leader") != (self.leader is not None):
+            raise ScenarioError("an actual-leader robot names its leader (and only it does)",
+                                "leader" if self.reference == "actual-leader" else "reference")
 
 
 @dataclass(frozen=True)
@@ -244,6 +270,9 @@ class Scenario:
     source: str | None = None
     changes: tuple = ()
     feedforward: bool = True
+    model: object = None
+    faults: object = None
+    events: tuple = ()
     offsets_model: object = field(default=None, compare=False)
     #: The TOML text the scenario was read from, if any (saved into run folders).
     text: str | None = field(default=None, repr=False, compare=False)
@@ -264,11 +293,43 @@ class Scenario:
             raise ScenarioError("expected a leader spec or a reference with evaluate()",
                                 "leader")
         object.__setattr__(self, "changes", tuple(self.changes))
+        object.__setattr__(self, "events", tuple(self.events))
+        for i, ev in enumerate(self.events):
+            if ev.robot not in seen:
+                raise ScenarioError(f"no robot named {ev.robot!r}; robots: "
+                                    f"{', '.join(list(seen)[:10])}", f"events[{i}].robot")
+        self._check_leaders(robots, seen)
         n = len(robots)
         for i, ch in enumerate(self.changes):
             if np.shape(ch.target) != (n, 2):
                 raise ScenarioError(f"expected offsets for {n} robots, got shape "
                                     f"{np.shape(ch.target)}", f"formation.changes[{i}]")
+
+    @staticmethod
+    def _check_leaders(robots, index):
+        for i, r in enumerate(robots):
+            if r.leader is None:
+                continue
+            if r.leader not in index or r.leader == r.name:
+                raise ScenarioError(f"must name another robot, got {r.leader!r}",
+                                    f"robots[{i}].leader")
+            seen, j = {i}, index[r.leader]
+            while robots[j].leader is not None:  # the chain must end at a virtual-leader robot
+                if j in seen:
+                    raise ScenarioError("the actual-leader chain is a cycle; it must end at a "
+                                        "virtual-leader robot", f"robots[{i}].leader")
+                seen.add(j)
+                j = index[robots[j].leader]
+
+    @property
+    def ideal(self) -> bool:
+        """True when the scenario is the paper's ideal setting: kinematic unicycles, plant
+        step = control period, no faults, no events, every robot on the virtual leader."""
+        model_ideal = self.model is None or (self.model.type == "unicycle")
+        faults = [f for f in [self.faults, *(r.faults for r in self.robots)] if f is not None]
+        return (model_ideal and self.simulation.plant_steps == 1 and not self.events
+                and not any(f.active for f in faults)
+                and all(r.reference == "virtual-leader" for r in self.robots))
 
     # -- derived arrays -------------------------------------------------------------------
     @property

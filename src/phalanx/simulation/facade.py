@@ -49,13 +49,26 @@ def _run(scenario, params: LoopParams, pose, *, mode, engine, record, record_dir
         raise ValueError(f"record: must be one of {', '.join(RECORD_MODES)}, got {record!r}")
     reference = scenario.reference()
     t = time_grid(sim.t_end, sim.dt)
-    engine = _choose_engine(engine, mode, len(t) * int(np.prod(params.shape)))
+    realistic = not scenario.ideal
+    if realistic and mode == "continuous":
+        raise ValueError("mode: the continuous mode runs the paper's ideal loop; a scenario "
+                         "with a [model], plant_dt, [faults], [[events]] or actual-leader "
+                         "robots runs in mode 'zoh'")
+    if realistic and engine == "numba":
+        raise ValueError("engine: the numba engine runs the ideal loop; models, faults, events "
+                         "and actual-leader robots run on the numpy engine")
+    engine = "numpy" if realistic else _choose_engine(engine, mode,
+                                                      len(t) * int(np.prod(params.shape)))
     rec = record_mask(len(t), sim.record_every, record)
     recorder = make_recorder(int(rec.sum()), params.shape, record_dir)
     bar = tqdm(total=len(t), disable=(None if progress is None else not progress),
                unit="step", desc=f"{scenario.name} ({mode}, {engine})", leave=False)
     with bar:
-        if mode == "continuous":
+        if realistic:
+            from .plant import run_plant
+
+            final, _ = run_plant(scenario, params, t, rec, pose, sim.t_end, recorder, bar)
+        elif mode == "continuous":
             from .continuous import run_continuous
 
             final, _ = run_continuous(reference, params, t[rec], pose, sim.t_end, recorder,

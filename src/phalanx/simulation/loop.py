@@ -110,13 +110,27 @@ def leader_at(reference, t: np.ndarray, t_end: float) -> LeaderState:
 
 
 def initial_poses(scenario, reference=None, params: LoopParams | None = None):
-    """Start poses (x, y, theta), each (N,); robots without a start sit on their virtual robot
-    at t = 0."""
+    """Start poses (x, y, theta), each (N,).  A robot without a start sits on its virtual
+    robot at t = 0; an actual-leader robot without one sits on the virtual robot of its
+    leader's start pose moving with the virtual leader's (v, omega) at t = 0."""
     reference = reference or scenario.reference()
     p = params or LoopParams.from_scenario(scenario)
-    vr = p.virtual(reference.evaluate(0.0), 0.0, 0.0)
+    lead0 = reference.evaluate(0.0)
+    vr = p.virtual(lead0, 0.0, 0.0)
     pose = np.stack(np.broadcast_arrays(vr.x, vr.y, vr.theta)).astype(float)
     for i, r in enumerate(scenario.robots):
         if r.start is not None:
             pose[:, i] = r.start
+    index = {name: i for i, name in enumerate(scenario.names)}
+    placed = {i for i, r in enumerate(scenario.robots) if r.leader is None or r.start}
+    while len(placed) < scenario.n_robots:  # chains, leaders first
+        for i, r in enumerate(scenario.robots):
+            j = index.get(r.leader)
+            if i in placed or j not in placed:
+                continue
+            moving = LeaderState(pose[0, j], pose[1, j], pose[2, j], lead0.v, lead0.omega,
+                                 lead0.v_dot, lead0.omega_dot)
+            own = virtual_robots(moving, *r.offset)
+            pose[:, i] = (own.x, own.y, own.theta)
+            placed.add(i)
     return pose[0].copy(), pose[1].copy(), pose[2].copy()

@@ -1,0 +1,197 @@
+"""The realistic loop: a robot model as the plant, sampled control, faults, events, and the
+two reference modes.
+
+Every control period dt (T_c, zero-order hold) the controller
+
+1. receives each robot's measurement (pose with seeded Gaussian noise, and velocities),
+   ``delay`` control periods old; a lost packet (probability ``drop_measurement``) leaves
+   the last one received in place;
+2. builds each robot's reference: the virtual robot of the virtual leader
+   (``reference = "virtual-leader"``, the paper's scheme) or of a named robot
+   (``"actual-leader"``, the classic scheme: chains and trees): its *measured* pose and the
+   velocity it is executing this period (the command it applies, as a leader broadcasts it),
+   with zero rates.  Robots are processed in the order of their chains, so a follower sees
+   its leader's command of the same period: with no faults and a leader exactly on its
+   virtual robot, the two schemes give the same motion;
+3. computes the commands with the tracking law and the saturation, eqs. (9), (11), (15), (3),
+   from the measured pose;
+4. sends them: a lost packet (probability ``drop_command``) leaves the robot holding its last
+   command, and a robot that has received nothing for ``command_timeout`` s stops (safety
+   stop).  An unresponsive robot neither sends nor receives from ``unresponsive_at`` on.
+
+Between control instants the plant (``[model]``) is stepped every plant_dt.  Events act on the
+plant: a kick moves a robot at its time, a block holds it still over an interval, a leader
+failure stops it for good.  The recorded errors are those of the *true* poses.
+
+Vectorized over robots: each step is a fixed number of array operations, whatever N.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..control import tracking_error
+from ..references import LeaderState
+from ..results import FIELDS
+from ..virtual import virtual_robots
+from .loop import closed_loop, leader_at
+
+__all__ = ["run_plant", "Faults", "Events", "chain_levels"]
+
+_EVERY = 64  # progress-bar update period, steps
+
+
+class Faults:
+    """Per-robot fault parameters as arrays (N,), from the scenario's [faults] and robots."""
+
+    def __init__(self, scenario):
+        from ..scenarios.realism import FaultSpec
+
+        default = scenario.faults or FaultSpec()
+        specs = [r.faults or default for r in scenario.robots]
+        self.sigma = np.array([f.pose_noise for f in specs], dtype=float).T  # (3, N)
+        self.delay = np.array([f.delay for f in specs], dtype=int)
+        self.p_meas = np.array([f.drop_measurement for f in specs], dtype=float)
+        self.p_cmd = np.array([f.drop_command for f in specs], dtype=float)
+        self.timeout = np.array([f.command_timeout for f in specs], dtype=float)
+        self.unresponsive = np.array([f.unresponsive_at for f in specs], dtype=float)
+        self.seed = default.seed
+
+
+class Events:
+    """The scenario's events as arrays, indexed by robot."""
+
+    def __init__(self, scenario):
+        index = {name: i for i, name in enumerate(scenario.names)}
+        evs = scenario.events
+        self.kicks = sorted((e.at, index[e.robot], e.dx, e.dy, e.dtheta)
+                            for e in evs if e.type == "kick")
+        self.blocks = [(index[e.robot], e.start, e.end) for e in evs if e.type == "block"]
+        self.failures = [(index[e.robot], e.at) for e in evs if e.type == "leader-failure"]
+        self.n = scenario.n_robots
+
+    def stuck(self, t: float):
+        """Robots that cannot move at time t (blocked or failed), or None."""
+        if not (self.blocks or self.failures):
+            return None
+        mask = np.zeros(self.n, dtype=bool)
+        for i, start, end in self.blocks:
+            mask[i] |= start <= t < end
+        for i, at in self.failures:
+            mask[i] |= t >= at
+        return mask
+
+
+def _references(lead: LeaderState, meas, velocity, al, lead_idx) -> LeaderState:
+    """Per-robot leader states: the virtual leader's, or a named robot's measured pose with
+    the velocity it executes (actual-leader)."""
+    if not al.any():
+        return lead
+    x, y, th = (meas[j, lead_idx] for j in range(3))
+    zero = np.zeros(len(al))
+    measured = (x, y, th, velocity[0, lead_idx], velocity[1, lead_idx], zero, zero)
+    return LeaderState(*(np.where(al, m, np.broadcast_to(f, al.shape))
+                         for m, f in zip(measured, lead, strict=True)))
+
+
+def chain_levels(scenario) -> np.ndarray:
+    """Depth of each robot in its actual-leader chain: 0 for virtual-leader robots."""
+    index = {name: i for i, name in enumerate(scenario.names)}
+    level = np.zeros(scenario.n_robots, dtype=int)
+    for i in range(scenario.n_robots):
+        j, depth = i, 0
+        while scenario.robots[j].leader is not None:
+            j, depth = index[scenario.robots[j].leader], depth + 1
+        level[i] = depth
+    return level
+
+
+def run_plant(scenario, p, t, rec, pose, t_end, recorder, bar):
+    """The realistic loop on the control grid t; returns the final true pose and phi."""
+    sim = scenario.simulation
+    model = scenario.model.build() if scenario.model is not None else None
+    if model is None:
+        from ..models import Unicycle
+
+        model = Unicycle()
+    n = scenario.n_robots
+    if p.shape != (n,):
+        raise ValueError("the realistic loop (models, faults, events, actual-leader) runs "
+                         "one scenario at a time, not a batch")
+    faults, events = Faults(scenario), Events(scenario)
+    rng = np.random.default_rng(faults.seed)
+    al = np.array([r.reference == "actual-leader" for r in scenario.robots])
+    index = {name: i for i, name in enumerate(scenario.names)}
+    lead_idx = np.array([index.get(r.leader, i) for i, r in enumerate(scenario.robots)])
+    reference = scenario.reference()
+    state = model.init(*pose)
+    depth = int(faults.delay.max()) + 1
+    first = np.stack([*model.pose(state), *model.velocity(state)])  # (5, N)
+    history = np.repeat(first[None], depth, axis=0)  # ring buffer of measurements
+    meas = first.copy()
+    cmd = np.zeros((2, n))
+    cmd_time = np.zeros(n)
+    phi = np.zeros(n)
+    cols = np.arange(n)
+    levels = chain_levels(scenario)
+    kicks = list(events.kicks)
+    h = sim.plant_dt
+    r = 0
+    chunk = {f: np.empty((int(rec.sum()), n)) for f in FIELDS}
+    for k, tk in enumerate(t):
+        # 1. measurement: noisy, delayed, maybe lost
+        true = np.stack([*model.pose(state), *model.velocity(state)])
+        sample = true.copy()
+        sample[:3] += faults.sigma * rng.standard_normal((3, n))
+        history[k % depth] = sample
+        delayed = history[(k - np.minimum(faults.delay, k)) % depth, :, cols].T
+        alive = tk < faults.unresponsive
+        got = alive & (rng.random(n) >= faults.p_meas)
+        meas = np.where(got, delayed, meas)
+        # 2. references, 3. commands from the measured pose, 4. transmission -- level by
+        # level of the actual-leader chains
+        lead_vl = leader_at(reference, np.asarray(tk), t_end)
+        off = p.offsets.evaluate(tk)
+        l_dot, l_ddot = off.rates
+        sent = alive & (rng.random(n) >= faults.p_cmd)
+        applied = np.zeros((2, n))
+        ref = {}
+        for lev in range(levels.max() + 1):
+            here = levels == lev
+            lead = _references(lead_vl, meas, applied, al, lead_idx)
+            vr = virtual_robots(lead, off.l_x, off.l_y, phi, l_dot=l_dot, l_ddot=l_ddot)
+            _, v, w = closed_loop(meas[0], meas[1], meas[2], vr, p)
+            now = here & sent
+            cmd = np.where(now, np.stack([v, w]), cmd)
+            cmd_time = np.where(now, tk, cmd_time)
+            stale = tk - cmd_time > faults.timeout
+            applied = np.where(here, np.where(stale, 0.0, cmd), applied)
+            for key, value in zip(vr._fields, vr, strict=True):
+                ref[key] = np.where(here, value, ref[key]) if key in ref else value
+        vr = type(vr)(**ref)
+        phi = vr.phi
+        if rec[k]:
+            err = tracking_error(true[0], true[1], true[2], vr.x, vr.y, vr.theta)
+            from ..engines.numpy import fields_of
+
+            for f, value in fields_of(true[0], true[1], true[2], vr, err, applied[0],
+                                      applied[1], p.k_y).items():
+                chunk[f][r] = value
+            r += 1
+        # the plant, every plant_dt until the next control instant
+        if k + 1 < len(t):
+            steps = max(1, int(round((t[k + 1] - tk) / h)))
+            sub = (t[k + 1] - tk) / steps
+            for j in range(steps):
+                ts = tk + j * sub
+                while kicks and kicks[0][0] < ts + sub:
+                    at, i, dx, dy, dth = kicks.pop(0)
+                    state = dict(state)
+                    for key, dv in (("x", dx), ("y", dy), ("theta", dth)):
+                        state[key] = state[key].copy()
+                        state[key][i] += dv
+                state = model.step(state, applied[0], applied[1], sub, events.stuck(ts))
+        if k % _EVERY == 0:
+            bar.update(min(_EVERY, len(t) - k))
+    recorder.append(chunk)
+    return model.pose(state), phi
