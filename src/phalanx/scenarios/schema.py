@@ -382,10 +382,12 @@ class Scenario:
         return replace(self, **changes)
 
     def with_simulation(self, **changes) -> Scenario:
-        """A copy with simulation settings changed (``None`` values are ignored)."""
+        """A copy with simulation settings changed (``None`` values are ignored).  A new dt
+        also sets record_dt and plant_dt where they were equal to the old dt."""
         changes = {k: v for k, v in changes.items() if v is not None}
-        if "dt" in changes and "record_dt" not in changes:
-            rec = self.simulation.record_dt
-            if abs(rec - self.simulation.dt) <= 1e-12 * rec:  # record_dt followed dt
-                changes["record_dt"] = None
+        for key in ("record_dt", "plant_dt"):
+            if "dt" in changes and key not in changes:
+                value = getattr(self.simulation, key)
+                if abs(value - self.simulation.dt) <= 1e-12 * value:  # it followed dt
+                    changes[key] = None
         return replace(self, simulation=replace(self.simulation, **changes))
