@@ -8,7 +8,8 @@ A run folder is the unit that later commands (report, compare, ...) work on.  It
 * ``run.json`` -- mode, engine, the effective time settings (after command-line overrides),
   the robot names and the summary;
 * ``scenario.toml`` -- the scenario's TOML text as read (when it came from a file);
-* the figures.
+* ``metrics.json`` -- the metrics of :mod:`phalanx.metrics`;
+* the figures, and ``report.html`` when asked for.
 
 :func:`load_run` reads a folder back into a :class:`~phalanx.results.Result`, with its
 scenario rebuilt from ``scenario.toml`` and the settings of ``run.json``.
@@ -62,10 +63,14 @@ def atomic_directory(final):
 
 
 def write_run(result, out, *, plots: bool = True, summary: list | None = None,
-              robot_figures: int | None = 12) -> Path:
+              robot_figures: int | None = 12, metrics: dict | None = None,
+              report: bool = False, extra=None) -> Path:
     """Write a complete run folder for ``result`` at ``out`` (atomically); returns ``out``.
 
-    ``robot_figures``: per-robot figures for the first that many robots (None: all)."""
+    ``robot_figures``: per-robot figures for the first that many robots (None: all).
+    ``metrics``: the run's metrics (:func:`phalanx.metrics.compute_metrics`), written to
+    metrics.json.  ``report``: also write report.html.  ``extra``: a callable given the
+    temporary folder, to write more files before the folder is renamed into place."""
     out = Path(out)
     if result.data and result["x"].ndim != 2:
         raise ValueError("a batch result (fields shaped (T, B, N)) has no run folder; "
@@ -89,10 +94,19 @@ def write_run(result, out, *, plots: bool = True, summary: list | None = None,
         if scen is not None and scen.text is not None:
             (tmp / "scenario.toml").write_text(scen.text, encoding="utf-8")
         (tmp / "run.json").write_text(json.dumps(info, indent=2) + "\n", encoding="utf-8")
+        if metrics is not None:
+            (tmp / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n",
+                                              encoding="utf-8")
         if plots and len(result.t) > 1:
             from .plots import save_figures
 
-            save_figures(result, tmp, robots=robot_figures)
+            save_figures(result, tmp, formats=("png", "svg"), robots=robot_figures)
+        if extra is not None:
+            extra(tmp)
+        if report:
+            from .report import write_report
+
+            write_report(tmp, result=result)
     return out
 
 

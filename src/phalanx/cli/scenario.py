@@ -31,6 +31,12 @@ def register(sub) -> None:
     run.add_argument("--no-plots", action="store_true", help="write data only, no figures")
     run.add_argument("--robot-figures", default="12", metavar="N|all",
                      help="per-robot figures for the first N robots (default 12) or all")
+    run.add_argument("--settle-band", type=number, metavar="M",
+                     help="band of the settling-time metric, m (default: the file's, 0.01)")
+    run.add_argument("--robot-radius", type=number, metavar="M",
+                     help="robot radius for close approaches, m (default: the file's, 0.04)")
+    run.add_argument("--report", action="store_true",
+                     help="also write DIR/report.html, the self-contained HTML report")
     run.add_argument("--quiet", action="store_true", help="print nothing on success")
     run.set_defaults(func=cmd_run)
 
@@ -68,22 +74,32 @@ def load_with_overrides(args):
 
 
 def cmd_run(args) -> int:
+    from ..metrics import compute_metrics, format_metrics
     from ..results import format_summary, summary_rows
     from ..rundir import write_run
     from ..simulation import simulate
 
     scenario = load_with_overrides(args)
+    for key in ("settle_band", "robot_radius"):
+        if getattr(args, key) is not None and not getattr(args, key) > 0:
+            raise ValueError(f"--{key.replace('_', '-')}: must be > 0 (m)")
     out = Path(args.out) if args.out else Path("out") / _safe_name(scenario.name)
     result = simulate(scenario, engine=args.engine, record=args.record, progress=None)
     rows = summary_rows(result) if len(result.t) else None
+    metrics = compute_metrics(result, settle_band=args.settle_band,
+                              robot_radius=args.robot_radius) if len(result.t) > 1 else None
     figures = _robot_figures(args.robot_figures)
-    write_run(result, out, plots=not args.no_plots, summary=rows, robot_figures=figures)
+    write_run(result, out, plots=not args.no_plots, summary=rows, robot_figures=figures,
+              metrics=metrics, report=args.report)
     if not args.quiet:
         sim = scenario.simulation
         print(f"{scenario.name}: {len(result.names)} robots, t = 0..{sim.t_end:g} s, "
               f"dt = {sim.dt:g} s, mode {result.mode}")
         print(format_summary(rows) if rows else "nothing recorded (--record none); "
               "final poses in final.csv")
+        if metrics is not None:
+            print()
+            print(format_metrics(metrics))
         print(f"wrote {out}")
     return 0
 
