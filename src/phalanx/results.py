@@ -91,17 +91,34 @@ class Result:
 
 
 def read_trajectory_csv(path) -> Result:
-    """Read a trajectory.csv written by :meth:`Result.to_csv` back into a Result."""
+    """Read a trajectory.csv written by :meth:`Result.to_csv` back into a Result.
+
+    Raises ValueError naming the file when it is empty, has other columns, or is not one row
+    per robot per time in the written order (e.g. a truncated file)."""
     with open(path, newline="", encoding="utf-8") as fh:
         reader = csv.reader(fh)
-        header = next(reader)
+        header = next(reader, None)
+        if header is None:
+            raise ValueError(f"{path}: trajectory.csv is empty")
         if tuple(header) != ("t", "robot") + FIELDS:
-            raise ValueError(f"{path}: not a phalanx trajectory.csv (unexpected columns)")
+            raise ValueError(f"{path}: not a phalanx trajectory.csv (expected the columns "
+                             f"{','.join(('t', 'robot') + FIELDS)})")
         rows = list(reader)
+    if not rows:
+        raise ValueError(f"{path}: no data rows")
     names = tuple(dict.fromkeys(r[1] for r in rows))
     N = len(names)
-    T = len(rows) // N
-    nums = np.array([[r[0]] + r[2:] for r in rows], dtype=float).reshape(T, N, -1)
+    T, rest = divmod(len(rows), N)
+    order = [r[1] for r in rows]
+    if rest or order != list(names) * T or any(len(r) != len(header) for r in rows):
+        raise ValueError(f"{path}: expected one row per robot ({N}) per recorded time, in "
+                         f"order; the file has {len(rows)} rows (truncated or edited?)")
+    try:
+        nums = np.array([[r[0]] + r[2:] for r in rows], dtype=float).reshape(T, N, -1)
+    except ValueError as exc:
+        raise ValueError(f"{path}: non-numeric value ({exc})") from None
+    if np.any(nums[:, :, 0] != nums[:, :1, 0]):
+        raise ValueError(f"{path}: the robots' rows of one time step have different times")
     data = {f: nums[:, :, j + 1].copy() for j, f in enumerate(FIELDS)}
     return Result(t=nums[:, 0, 0].copy(), names=names, data=data)
 

@@ -18,6 +18,7 @@ scenario rebuilt from ``scenario.toml`` and the settings of ``run.json``.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import tempfile
 import uuid
@@ -43,6 +44,9 @@ def atomic_directory(final):
     created = [p for p in [parent, *parent.parents] if not p.exists()]
     parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.tmp-", dir=parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    tmp.chmod(0o777 & ~umask)  # mkdtemp makes it 0700; a run folder is an ordinary folder
     try:
         yield tmp
     except BaseException:
@@ -146,7 +150,7 @@ def load_run(folder):
         from .scenarios import parse_scenario
 
         text = (folder / "scenario.toml").read_text(encoding="utf-8")
-        scenario = parse_scenario(text, file=str(folder / "scenario.toml"),
+        scenario = parse_scenario(text, file=info.get("source") or str(folder / "scenario.toml"),
                                   stem=info.get("name", folder.name))
         scenario = scenario.with_simulation(
             **{k: info[k] for k in ("t_end", "dt", "record_dt", "mode") if k in info})
