@@ -121,8 +121,9 @@ class FunctionOffsets:
     ``fn(t) -> (l_x, l_y)``, vectorized: for t shaped (T, 1) it returns arrays shaped (T, N)
     (or broadcastable).  Or use :meth:`per_robot` with one callable ``t -> (l_x, l_y)`` per
     robot.  With the default step 1e-3 s the rates are accurate to about 1e-13 m/s and
-    1e-10 m/s^2 for offsets of order 1 m varying on a time scale of 1 s (rounding error;
-    scale ``step`` with the time scale).
+    1e-10 m/s^2 for offsets of order 1 m varying on a time scale of 1 s, near t = 0 (rounding
+    error; scale ``step`` with the time scale).  The rounding of t + k h grows with |t|, so
+    late in a long run the error grows proportionally: about 2e-11 m/s at t = 1000 s.
     """
 
     def __init__(self, fn, n: int, step: float = 1e-3):
@@ -136,9 +137,12 @@ class FunctionOffsets:
 
         def stacked(t):
             t = np.asarray(t, dtype=float)
-            pairs = [f(t[..., 0] if t.ndim else t) for f in fns]
-            return (np.stack([np.broadcast_to(p[0], np.shape(p[0])) for p in pairs], -1),
-                    np.stack([np.broadcast_to(p[1], np.shape(p[1])) for p in pairs], -1))
+            tt = t[..., 0] if t.ndim else t
+            pairs = [f(tt) for f in fns]
+            return (np.stack([np.broadcast_to(np.asarray(p[0], dtype=float), tt.shape)
+                              for p in pairs], -1),
+                    np.stack([np.broadcast_to(np.asarray(p[1], dtype=float), tt.shape)
+                              for p in pairs], -1))
 
         return cls(stacked, len(fns), step)
 
