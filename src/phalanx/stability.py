@@ -203,7 +203,7 @@ def min_damping_ratio(v_f, omega_f, k_x, k_y, k_theta) -> np.ndarray:
 # -- gain proposal -------------------------------------------------------------------------
 
 class GainSet(NamedTuple):
-    """Gains of eqs. (11) and (15): k_x (1/s), k_y (1/m^2), k_theta (1/s)."""
+    """Gains of eqs. (11) and (15): k_x (1/s), k_y (1/m^2), k_theta (m^2/s)."""
 
     k_x: np.ndarray
     k_y: np.ndarray

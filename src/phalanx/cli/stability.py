@@ -46,7 +46,7 @@ def register(sub) -> None:
     g.add_argument("--k-x", type=number, metavar="K", help="k_x, 1/s (default 1)")
     g.add_argument("--k-y", type=number, metavar="K", help="k_y, 1/m^2 (default 1; with "
                    "--damping it is kept, with --decay it is set by the rule)")
-    g.add_argument("--k-theta", type=number, metavar="K", help="k_theta, 1/s (default 10)")
+    g.add_argument("--k-theta", type=number, metavar="K", help="k_theta, m^2/s (default 10)")
     target = g.add_mutually_exclusive_group()
     target.add_argument("--decay", type=number, metavar="R",
                         help="propose gains with slowest decay rate R, 1/s (damping 1/sqrt 2)")

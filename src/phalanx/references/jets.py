@@ -1,7 +1,7 @@
 """Truncated Taylor series ("jets") for exact derivatives of closed-form paths.
 
 A :class:`Jet` holds the Taylor coefficients c_0..c_3 of f(t + h) = sum c_k h^k, each an
-array.  Arithmetic and sin/cos/sqrt follow the standard Taylor-mode recurrences, so a path
+array.  Arithmetic and sin/cos follow the standard Taylor-mode recurrences, so a path
 written once as a formula in t yields its exact first, second and third derivatives
 (``f^(k) = k! c_k``), to rounding error, with no finite differences.
 """

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from .base import LeaderState
-from .paths import HeadingTable, place
+from .paths import DIRECTIONS, HeadingTable, place
 
 __all__ = ["WaypointsReference", "PROFILES"]
 
@@ -59,6 +59,9 @@ class WaypointsReference:
         chords = np.hypot(*np.diff(pts, axis=0).T)
         if np.any(chords <= 0):
             raise ParameterError("consecutive points must differ", "points")
+        if direction not in DIRECTIONS:
+            raise ParameterError(f"must be 'forward' or 'reverse', got {direction!r}",
+                                 "direction")
         if profile not in PROFILES:
             raise ParameterError(f"must be one of {PROFILES}, got {profile!r}", "profile")
         self.speed = float(speed)
