@@ -14,7 +14,7 @@ and around it :mod:`phalanx.scenarios` (TOML files), :mod:`phalanx.simulation`,
 
 from .results import FIELDS, Result, read_trajectory_csv
 from .scenarios import Scenario, ScenarioError, load_scenario, parse_scenario
-from .simulation import simulate
+from .simulation import simulate, simulate_batch
 
 __version__ = "0.1.0"
 
@@ -27,5 +27,6 @@ __all__ = [
     "parse_scenario",
     "read_trajectory_csv",
     "simulate",
+    "simulate_batch",
     "__version__",
 ]

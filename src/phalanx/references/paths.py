@@ -81,6 +81,9 @@ class PathReference:
         if direction not in DIRECTIONS:
             raise ParameterError(f"must be 'forward' or 'reverse', got {direction!r}",
                                  "direction")
+        if np.shape(center) != (2,) or not np.all(np.isfinite(np.asarray(center, float))):
+            raise ParameterError(f"expected [x, y], two finite numbers, got {center!r}",
+                                 "center")
         self.center = (float(center[0]), float(center[1]))
         self.rotation = float(rotation)
         self.direction = direction

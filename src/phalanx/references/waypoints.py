@@ -59,6 +59,9 @@ class WaypointsReference:
         chords = np.hypot(*np.diff(pts, axis=0).T)
         if np.any(chords <= 0):
             raise ParameterError("consecutive points must differ", "points")
+        if np.shape(center) != (2,) or not np.all(np.isfinite(np.asarray(center, float))):
+            raise ParameterError(f"expected [x, y], two finite numbers, got {center!r}",
+                                 "center")
         if direction not in DIRECTIONS:
             raise ParameterError(f"must be 'forward' or 'reverse', got {direction!r}",
                                  "direction")
@@ -76,7 +79,8 @@ class WaypointsReference:
                              f"got {laps!r}", "laps")
         self.points, self.closed, self.laps = pts, bool(closed), int(laps)
         self.profile, self.accel = profile, None if accel is None else float(accel)
-        self.center, self.rotation, self.direction = center, float(rotation), direction
+        self.center = (float(center[0]), float(center[1]))
+        self.rotation, self.direction = float(rotation), direction
         self._knots = np.concatenate([[0.0], np.cumsum(chords)])
         self._spline = CubicSpline(self._knots, pts, bc_type="periodic" if closed else
                                    "not-a-knot")

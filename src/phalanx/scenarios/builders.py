@@ -6,6 +6,7 @@ with explicit target offsets); this module expands shapes, names and scattered s
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import replace
 
 import numpy as np
@@ -72,6 +73,12 @@ def build_formation(table: dict) -> tuple[list, dict]:
         names = [f"r{i}" for i in range(n)]
     elif not isinstance(names, list) or len(names) != n:
         raise ScenarioError(f"expected a list of {n} names", "names")
+    for i, name in enumerate(names):
+        if not isinstance(name, str) or not name.strip():
+            raise ScenarioError(f"expected non-empty strings, got {name!r}", f"names[{i}]")
+    dup = sorted({x for x in names if names.count(x) > 1}) if len(set(names)) < n else []
+    if dup:
+        raise ScenarioError(f"duplicate robot names: {', '.join(map(repr, dup))}", "names")
     robots = [RobotSpec(name, (float(lx), float(ly))) for name, (lx, ly) in
               zip(names, offsets.tolist(), strict=True)]
     return robots, _start_rule(table.get("start", "on-formation"))
@@ -86,7 +93,9 @@ def _start_rule(start) -> dict:
     sc = start["scatter"]
     for key in sc:
         if key not in SCATTER_KEYS:
-            raise ScenarioError(f"unknown key; allowed keys: {', '.join(SCATTER_KEYS)}",
+            close = difflib.get_close_matches(key, list(SCATTER_KEYS), n=1, cutoff=0.6)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise ScenarioError(f"unknown key; {hint}allowed keys: {', '.join(SCATTER_KEYS)}",
                                 f"start.scatter.{key}")
     radius = number("start.scatter.radius", sc.get("radius", 0.0), "m")
     heading = number("start.scatter.heading", sc.get("heading", 0.0), "rad")
@@ -115,8 +124,9 @@ def formation_targets(changes: list, count: int) -> list:
     return out
 
 
-def place_starts(scenario, rule: dict):
-    """The scenario with its robots' missing starts filled in by ``rule`` (scatter)."""
+def place_starts(scenario, rule: dict, keep=()):
+    """The scenario with its robots' missing starts filled in by ``rule`` (scatter), except
+    the robots named in ``keep``, which start exactly on their virtual robots."""
     if not rule:
         return scenario
     from ..virtual import virtual_robots
@@ -127,7 +137,7 @@ def place_starts(scenario, rule: dict):
                         l_dot=l_dot, l_ddot=l_ddot)
     x, y, th = scatter_poses(vr.x, vr.y, vr.theta, rule["radius"], rule["heading"],
                              rule["seed"])
-    robots = tuple(r if r.start is not None else replace(r, start=(a, b, c))
+    robots = tuple(r if r.start is not None or r.name in keep else replace(r, start=(a, b, c))
                    for r, a, b, c in zip(scenario.robots, x.tolist(), y.tolist(),
                                          np.broadcast_to(th, x.shape).tolist(), strict=True))
     return replace(scenario, robots=robots)

@@ -165,7 +165,7 @@ def _build(data: dict, stem: str, file: str) -> Scenario:
     leader = _build_leader(data["leader"])
     model, faults, events = _build_realism(data)
 
-    rule, changes, feedforward = {}, [], True
+    rule, changes, feedforward, keep = {}, [], True, set()
     if has_formation:
         form = data["formation"]
         _check_keys(form, FORMATION_KEYS, "formation")
@@ -182,6 +182,7 @@ def _build(data: dict, stem: str, file: str) -> Scenario:
                         required=("at", "duration"))
         changes = formation_targets(tables, len(robots))
         robots = _refine_robots(robots, data.get("robots", []), controller, limits, faults)
+        keep = {r["name"] for r in data.get("robots", []) if r.get("start") == "on-formation"}
     else:
         robots = _explicit_robots(data["robots"], controller, limits, faults)
 
@@ -189,7 +190,7 @@ def _build(data: dict, stem: str, file: str) -> Scenario:
                         controller=controller, limits=limits, metrics=metrics, name=name,
                         description=description, source=file, changes=tuple(changes),
                         feedforward=feedforward, model=model, faults=faults, events=events)
-    return place_starts(scenario, rule)
+    return place_starts(scenario, rule, keep)
 
 
 def _build_leader(lead):

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..errors import ParameterError
-from .schema import ScenarioError, number
+from .schema import ScenarioError, number, vector
 
 __all__ = ["PATH_KEYS", "PLACEMENT_KEYS", "PathSpec", "path_types"]
 
@@ -81,7 +81,9 @@ class PathSpec:
         described = {**allowed, **PLACEMENT_KEYS}
         for key, value in keys.items():
             what = described[key]
-            if what.startswith("number"):
+            if key == "center":
+                vector("center", value, 2, "x, y")
+            elif what.startswith("number"):
                 number(key, value, positive="> 0" in what)
             elif what.startswith("true") and not isinstance(value, bool):
                 raise ScenarioError(f"expected true or false, got {value!r}", key)

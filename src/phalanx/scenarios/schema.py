@@ -73,7 +73,11 @@ def vector(key: str, value, length: int, names: str) -> tuple[float, ...]:
         got = f"{len(value)} values" if hasattr(value, "__len__") and not isinstance(
             value, str) else f"{type(value).__name__} {value!r}"
         raise ScenarioError(f"expected [{names}] ({length} numbers), got {got}", key)
-    return tuple(number(f"{key}[{i}]", v) for i, v in enumerate(value))
+    try:
+        return tuple(number(f"{key}[{i}]", v) for i, v in enumerate(value))
+    except ScenarioError as err:
+        raise ScenarioError(f"{err.message}; expected [{names}], {length} finite numbers",
+                            err.key) from None
 
 
 @dataclass(frozen=True)
