@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["ParameterError"]
+__all__ = ["ParameterError", "as_float"]
 
 
 class ParameterError(ValueError):
@@ -12,3 +12,11 @@ class ParameterError(ValueError):
     def __init__(self, message: str, key: str | None = None):
         self.message, self.key = message, key
         super().__init__(f"{key}: {message}" if key else message)
+
+
+def as_float(key: str, value) -> float:
+    """``value`` as a float, else a ParameterError naming ``key``."""
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"expected a number, got {value!r}", key) from None

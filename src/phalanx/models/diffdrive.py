@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, as_float
 from ..kinematics import unicycle_step
 from .unicycle import Unicycle, stuck_commands
 
@@ -53,7 +53,7 @@ class DiffDrive(Unicycle):
 
     def __post_init__(self):
         for name in ("wheel_radius", "axle_length", "wheel_speed_max"):
-            value = float(getattr(self, name))
+            value = as_float(name, getattr(self, name))
             if not value > 0 or (name != "wheel_speed_max" and not math.isfinite(value)):
                 raise ParameterError(f"must be a number > 0, got {value!r}", name)
             object.__setattr__(self, name, value)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, as_float
 from ..kinematics import unicycle_step
 from .unicycle import Unicycle
 
@@ -51,12 +51,12 @@ class LaggedUnicycle(Unicycle):
 
     def __post_init__(self):
         for name in ("tau_v", "tau_omega"):
-            value = float(getattr(self, name))
+            value = as_float(name, getattr(self, name))
             if not math.isfinite(value) or value < 0:
                 raise ParameterError(f"must be a finite number >= 0 (s), got {value!r}", name)
             object.__setattr__(self, name, value)
         for name in ("accel_max", "alpha_max"):
-            value = float(getattr(self, name))
+            value = as_float(name, getattr(self, name))
             if not value > 0:
                 raise ParameterError(f"must be > 0, got {value!r}", name)
             object.__setattr__(self, name, value)

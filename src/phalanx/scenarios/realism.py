@@ -22,7 +22,11 @@ MODEL_KEYS = {
     "diffdrive": {"preset": "'mirosot'", "wheel_radius": "number > 0 (m)",
                   "axle_length": "number > 0 (m)", "wheel_speed_max": "number > 0 (rad/s)"},
     "mujoco": {"preset": "'mirosot'", "wheel_radius": "number > 0 (m)",
-               "axle_length": "number > 0 (m)", "wheel_speed_max": "number > 0 (rad/s)"},
+               "axle_length": "number > 0 (m)", "wheel_speed_max": "number > 0 (rad/s)",
+               "kv": "number > 0 (N m s/rad), wheel actuator gain",
+               "torque_max": "number > 0 (N m), wheel torque limit",
+               "timestep": "number > 0 (s), MuJoCo's step",
+               "collide_robots": "true or false: whether robots' bodies collide"},
 }
 
 FAULT_KEYS = {
@@ -63,7 +67,11 @@ class ModelSpec:
             if key not in MODEL_KEYS[self.type]:
                 raise ScenarioError(f"not a parameter of the {self.type} model; allowed: "
                                     f"{', '.join(MODEL_KEYS[self.type]) or 'none'}", key)
-            if key != "preset":
+            what = MODEL_KEYS[self.type][key]
+            if what.startswith("true"):
+                if not isinstance(value, bool):
+                    raise ScenarioError(f"expected true or false, got {value!r}", key)
+            elif key != "preset":
                 number(key, value)
         self.build()  # validates the values
 
