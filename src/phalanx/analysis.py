@@ -31,6 +31,7 @@ import numpy as np
 
 from .control import lyapunov_rate, lyapunov_rate_closed_loop
 from .kinematics import wrap_angle
+from .results import check_recorded
 
 __all__ = ["lyapunov_report", "reference_jump_intervals", "breakpoint_intervals",
            "central_difference", "JUMP_FIELDS"]
@@ -54,28 +55,6 @@ _NOTES = {
             "piecewise smooth and eq. (16) holds only approximately; the residuals are "
             "O(dt), not a failure of the identity"),
 }
-
-
-def _check_result(result) -> tuple[np.ndarray, int, int]:
-    t = np.asarray(getattr(result, "t", None), dtype=float)
-    if t.ndim != 1 or t.size < 2:
-        raise ValueError("result: needs a 1-D time array t with at least 2 samples")
-    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-        raise ValueError("result: the record times t must be finite and strictly increasing")
-    n = len(result.names)
-    if n < 1:
-        raise ValueError("result: has no robots")
-    for f in ("e_x", "e_y", "e_theta", "v", "omega", "v_ref", "omega_ref", "V"):
-        if f not in result.data:
-            raise ValueError(f"result: missing recorded field {f!r}")
-        if np.shape(result.data[f]) != (t.size, n):
-            raise ValueError(f"result: field {f!r} has shape {np.shape(result.data[f])}, "
-                             f"expected {(t.size, n)}")
-    scen = result.scenario
-    if scen is not None and scen.n_robots != n:
-        raise ValueError(f"result: its scenario has {scen.n_robots} robots but the result "
-                         f"has {n}")
-    return t, t.size, n
 
 
 def breakpoint_intervals(t, breakpoints) -> np.ndarray:
@@ -203,7 +182,8 @@ def lyapunov_report(result) -> dict:
     * ``saturated_rate_samples``: how many of those samples have a saturated command (where
       eq. (16) does not apply; the commands residual does).
     """
-    t, T, n = _check_result(result)
+    t, T, n = check_recorded(result, ("e_x", "e_y", "e_theta", "v", "omega", "v_ref",
+                                      "omega_ref", "V"))
     d = result.data
     V = np.asarray(d["V"], dtype=float)
     scen = result.scenario

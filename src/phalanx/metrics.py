@@ -23,6 +23,7 @@ import textwrap
 import numpy as np
 
 from .analysis import lyapunov_report
+from .results import check_recorded
 
 __all__ = ["compute_metrics", "format_metrics", "ROBOT_METRICS", "FORMATION_METRICS",
            "UNITS", "SATURATION_RTOL", "DEFAULT_SETTLE_BAND", "DEFAULT_ROBOT_RADIUS",
@@ -76,27 +77,6 @@ def _setting(name, value, scenario, default) -> float:
     if not math.isfinite(value) or value <= 0:
         raise ValueError(f"{name}: expected a positive finite number (m), got {value!r}")
     return value
-
-
-def _check(result) -> tuple[np.ndarray, int, int]:
-    t = np.asarray(getattr(result, "t", None), dtype=float)
-    if t.ndim != 1 or t.size < 2:
-        raise ValueError("result: needs a 1-D time array t with at least 2 samples")
-    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-        raise ValueError("result: the record times t must be finite and strictly increasing")
-    n = len(result.names)
-    if n < 1:
-        raise ValueError("result: has no robots")
-    for f in _NEEDED:
-        if f not in result.data:
-            raise ValueError(f"result: missing recorded field {f!r}")
-        if np.shape(result.data[f]) != (t.size, n):
-            raise ValueError(f"result: field {f!r} has shape {np.shape(result.data[f])}, "
-                             f"expected {(t.size, n)}")
-    if result.scenario is not None and result.scenario.n_robots != n:
-        raise ValueError(f"result: its scenario has {result.scenario.n_robots} robots but "
-                         f"the result has {n}")
-    return t, t.size, n
 
 
 def trapezoid(t, f) -> np.ndarray:
@@ -209,7 +189,7 @@ def compute_metrics(result, *, settle_band=None, robot_radius=None) -> dict:
     :data:`FORMATION_METRICS`) and "lyapunov" (:func:`~phalanx.analysis.lyapunov_report`).
     Undefined values (a settling time that never comes, distances with one robot) are None.
     """
-    t, T, n = _check(result)
+    t, T, n = check_recorded(result, _NEEDED)
     scen = result.scenario
     band = _setting("settle_band", settle_band, scen, DEFAULT_SETTLE_BAND)
     radius = _setting("robot_radius", robot_radius, scen, DEFAULT_ROBOT_RADIUS)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["FIELDS", "LEADER_FIELDS", "Result", "read_trajectory_csv", "summary_rows",
-           "format_summary"]
+           "format_summary", "check_recorded"]
 
 #: Per-robot recorded fields, in the column order of trajectory.csv (after t and robot).
 #: Poses in m and rad (theta and theta_ref integrated, not wrapped; e_theta wrapped to
@@ -88,6 +88,30 @@ class Result:
         cols = np.column_stack([self.t] + [self.leader[f] for f in LEADER_FIELDS])
         np.savetxt(path, cols, delimiter=",", header=",".join(("t",) + LEADER_FIELDS),
                    comments="", fmt="%.17g")
+
+
+def check_recorded(result, fields) -> tuple[np.ndarray, int, int]:
+    """Check that ``result`` is a single (not batch) run with at least 2 samples and the
+    recorded ``fields``, each shaped (T, N); returns (t, T, N).  Raises ValueError naming
+    ``result`` otherwise."""
+    t = np.asarray(getattr(result, "t", None), dtype=float)
+    if t.ndim != 1 or t.size < 2:
+        raise ValueError("result: needs a 1-D time array t with at least 2 samples")
+    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        raise ValueError("result: the record times t must be finite and strictly increasing")
+    n = len(result.names)
+    if n < 1:
+        raise ValueError("result: has no robots")
+    for f in fields:
+        if f not in result.data:
+            raise ValueError(f"result: missing recorded field {f!r}")
+        if np.shape(result.data[f]) != (t.size, n):
+            raise ValueError(f"result: field {f!r} has shape {np.shape(result.data[f])}, "
+                             f"expected {(t.size, n)}")
+    if result.scenario is not None and result.scenario.n_robots != n:
+        raise ValueError(f"result: its scenario has {result.scenario.n_robots} robots but "
+                         f"the result has {n}")
+    return t, t.size, n
 
 
 def read_trajectory_csv(path) -> Result:

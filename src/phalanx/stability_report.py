@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .simulation.loop import leader_at
 from .stability import (
     EIG_TOL,
     RouthMargins,
@@ -52,19 +53,6 @@ def _extreme(values, t, v_f, w_f, mask=None) -> dict:
             "omega_f": float(w_f[i])}
 
 
-def _leader_states(reference, t: np.ndarray, t_end: float):
-    """The reference at ``t``: right limits, the left limit at t >= t_end (as the simulation
-    records it, so that the motion ending at t_end counts, not the stop after it)."""
-    from .references import LeaderState
-
-    right = reference.evaluate(t, side="right")
-    at_end = t >= t_end
-    if not np.any(at_end):
-        return right
-    left = reference.evaluate(t, side="left")
-    return LeaderState(*(np.where(at_end, a, b) for a, b in zip(left, right, strict=True)))
-
-
 def stability_summary(scenario, t=None) -> dict:
     """Frozen-time stability of every robot's linearised loop (17)-(19) along its reference.
 
@@ -94,7 +82,7 @@ def stability_summary(scenario, t=None) -> dict:
         raise ValueError(f"t: expected a non-empty 1-D array of times, got shape {t.shape}")
     if np.any(np.diff(t) < 0):
         raise ValueError("t: times must be in increasing order")
-    lead = _leader_states(scenario.reference(), t[:, None], sim.t_end)
+    lead = leader_at(scenario.reference(), t[:, None], sim.t_end)
     l_x, l_y = scenario.offsets()
     vr = virtual_robots(lead, l_x, l_y, time_axis=0)
     v_f, w_f = vr.v_f, vr.omega_f  # (T, N)
