@@ -59,7 +59,8 @@ class DiffDrive(Unicycle):
             object.__setattr__(self, name, value)
 
     @classmethod
-    def preset(cls, name: str, **overrides) -> DiffDrive:
+    def preset(cls, name: str, **overrides):
+        """Robots with the named preset's wheel radius, axle and wheel-speed limit."""
         if name not in PRESETS:
             raise ParameterError(f"must be one of {', '.join(PRESETS)}, got {name!r}",
                                  "preset")

@@ -72,7 +72,8 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..kinematics import wrap_angle
-from .diffdrive import PRESETS, saturate_wheels, wheel_speeds
+from .diffdrive import PRESETS, DiffDrive, saturate_wheels, wheel_speeds
+from .unicycle import Unicycle
 
 __all__ = ["MujocoDiffDrive", "MujocoHandle", "MujocoSim", "import_mujoco"]
 
@@ -244,13 +245,7 @@ class MujocoDiffDrive:
         if self.skid_gap >= r:
             raise ParameterError(f"must be < wheel_radius = {r} m", "skid_gap")
 
-    @classmethod
-    def preset(cls, name: str, **overrides) -> MujocoDiffDrive:
-        """Robots with a DiffDrive preset's wheel radius, axle and wheel-speed limit."""
-        if name not in PRESETS:
-            raise ParameterError(f"must be one of {', '.join(PRESETS)}, got {name!r}",
-                                 "preset")
-        return cls(**{**PRESETS[name], **overrides})
+    preset = classmethod(DiffDrive.preset.__func__)
 
     # -- the model --------------------------------------------------------------------------
 
@@ -421,13 +416,8 @@ class MujocoDiffDrive:
         out["_mujoco"] = MujocoHandle(new, handle.generation, handle.t_requested, handle.pose)
         return out
 
-    @staticmethod
-    def pose(state):
-        return state["x"], state["y"], state["theta"]
-
-    @staticmethod
-    def velocity(state):
-        return state["v"], state["omega"]
+    pose = staticmethod(Unicycle.pose)
+    velocity = staticmethod(Unicycle.velocity)
 
     @staticmethod
     def tilt(state):
