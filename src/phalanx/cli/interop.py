@@ -1,0 +1,232 @@
+"""Interop commands: ``ros``, ``ros-sim`` (ROS 2 over DDS), ``export`` (MCAP, Parquet) and
+``animate`` (MP4, GIF)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from . import number
+
+ORDER = 40
+
+EXPORT_FORMATS = ("mcap", "parquet")
+_DEFAULT_NAMES = {"mcap": "run.mcap", "parquet": "trajectory.parquet"}
+
+
+def _ros_common(p) -> None:
+    p.add_argument("scenario", help="built-in scenario name or path to a .toml file")
+    p.add_argument("--ns", metavar="NAME=/NS,...",
+                   help="ROS 2 namespace per robot, e.g. leader=/tb3_0,follower1=/tb3_1 "
+                   "(default: /<robot name>)")
+    p.add_argument("--namespaces", metavar="FILE",
+                   help="TOML file with a [ros] table: namespaces = {name = \"/ns\"}, and "
+                   "optionally domain, rate, timeout")
+    p.add_argument("--domain", type=int, metavar="ID",
+                   help="DDS domain id, 0..232 (default: $ROS_DOMAIN_ID, else 0)")
+    p.add_argument("--stamped", action="store_true",
+                   help="cmd_vel is geometry_msgs/TwistStamped (default: Twist)")
+    p.add_argument("--quiet", action="store_true", help="log nothing on stderr")
+
+
+def register(sub) -> None:
+    ros = sub.add_parser(
+        "ros", help="drive ROS 2 robots: odom in, cmd_vel out, over DDS (extra [ros])",
+        description="Drive a formation of ROS 2 robots over DDS, with no ROS install: per "
+        "robot, subscribe <ns>/odom (nav_msgs/Odometry) and publish <ns>/cmd_vel "
+        "(geometry_msgs/Twist) at a fixed rate. The formation clock starts when odometry "
+        "has come in from every robot. Stale odometry gives a zero command; t_end, Ctrl-C "
+        "and SIGTERM publish zero velocities to every robot.")
+    _ros_common(ros)
+    ros.add_argument("--rate", type=number, metavar="HZ", help="control rate (default 20)")
+    ros.add_argument("--timeout", type=number, metavar="S",
+                     help="odometry older than this stops the robot (default 0.5)")
+    ros.add_argument("--t-end", type=number, metavar="S",
+                     help="stop after this formation time (default: the scenario's t_end)")
+    ros.add_argument("--forever", action="store_true",
+                     help="ignore t_end: run until Ctrl-C or SIGTERM")
+    ros.add_argument("--odom-origin", choices=("world", "start"), default="world",
+                     help="odometry poses are in the scenario's world frame (default), or "
+                     "each robot's odometry started at (0, 0, 0) on its start pose")
+    ros.add_argument("--no-predict", action="store_true",
+                     help="use odometry poses as they come (default: carry each forward to "
+                     "the control instant over its age, from its header stamp)")
+    ros.add_argument("--summary", metavar="FILE.json",
+                     help="write the final state and errors as JSON")
+    ros.set_defaults(func=cmd_ros)
+
+    sim = sub.add_parser(
+        "ros-sim", help="simulated ROS 2 robots over DDS: odom out, cmd_vel in (extra [ros])",
+        description="Pose as the robots of a scenario over DDS: publish <ns>/odom of every "
+        "robot at a fixed rate and integrate its <ns>/cmd_vel exactly (unicycle), from the "
+        "scenario's start poses, in real time.")
+    _ros_common(sim)
+    sim.add_argument("--rate", type=number, metavar="HZ",
+                     help="odometry and integration rate (default 50)")
+    sim.add_argument("--duration", type=number, metavar="S",
+                     help="stop after this many seconds (default: run until Ctrl-C/SIGTERM)")
+    sim.add_argument("--mute-after", type=number, metavar="S",
+                     help="stop publishing odometry after S s, still obeying cmd_vel (to test "
+                     "a controller's safety stop)")
+    sim.add_argument("--out", metavar="FILE.json",
+                     help="write the final poses, commands and errors as JSON")
+    sim.set_defaults(func=cmd_ros_sim)
+
+    exp = sub.add_parser(
+        "export", help="convert a run folder to MCAP (ROS 2 messages) or Parquet",
+        description="Convert a run folder (written by phalanx run) to MCAP with ROS 2 "
+        "messages, for Foxglove (extra [mcap]), or to Parquet (extra [parquet]).")
+    exp.add_argument("folder", metavar="DIR", help="run folder")
+    exp.add_argument("--mcap", action="store_true", help="the same as --format mcap")
+    exp.add_argument("--format", choices=EXPORT_FORMATS, help="output format")
+    exp.add_argument("--out", metavar="FILE",
+                     help="output file (default DIR/run.mcap or DIR/trajectory.parquet)")
+    exp.add_argument("--quiet", action="store_true", help="print nothing on success")
+    exp.set_defaults(func=cmd_export)
+
+    anim = sub.add_parser(
+        "animate", help="render a run folder as MP4 (extra [video]) or GIF",
+        description="Render a run folder as an animation: robots as oriented triangles with "
+        "trails, their virtual robots ghosted, the time and the speed-up in a label.")
+    anim.add_argument("folder", metavar="DIR", help="run folder")
+    anim.add_argument("--out", metavar="FILE.mp4|FILE.gif",
+                      help="output file (default DIR/animation.mp4)")
+    anim.add_argument("--fps", type=number, default=30.0, metavar="N",
+                      help="frames per second of the video (default 30)")
+    anim.add_argument("--speed", type=number, default=1.0, metavar="X",
+                      help="simulated seconds per second of video (default 1)")
+    anim.add_argument("--trail", type=number, metavar="S",
+                      help="trail length in simulated seconds (default: the whole path)")
+    anim.add_argument("--dpi", type=int, default=100, metavar="N",
+                      help="resolution: 8 x 6 inches at this dpi (default 100)")
+    anim.add_argument("--quiet", action="store_true", help="no progress bar, no message")
+    anim.set_defaults(func=cmd_animate)
+
+
+# -- ros ------------------------------------------------------------------------------------
+
+def _ros_settings(args, scenario) -> dict:
+    from ..ros.names import check_domain, namespaces, read_namespaces_file
+
+    file = read_namespaces_file(args.namespaces, scenario.names) if args.namespaces else {}
+    ns = namespaces(scenario.names, file_map=file.get("namespaces"), option=args.ns)
+    if args.domain is not None:
+        domain = check_domain(args.domain)
+    elif "domain" in file:
+        domain = file["domain"]
+    else:
+        env = os.environ.get("ROS_DOMAIN_ID", "").strip()
+        try:
+            domain = check_domain(int(env), "ROS_DOMAIN_ID") if env else 0
+        except ValueError:
+            raise ValueError(f"ROS_DOMAIN_ID: expected an integer domain id in 0..232, got "
+                             f"{env!r}") from None
+    return {"namespaces": ns, "domain": domain, "file": file}
+
+
+def _log(args, prefix):
+    import sys
+
+    if args.quiet:
+        return lambda line: None
+
+    def log(line):
+        sys.stderr.write(f"{prefix}: {line}\n")
+        sys.stderr.flush()
+    return log
+
+
+def _positive(value, what):
+    if value is not None and value <= 0:
+        raise ValueError(f"{what}: must be > 0, got {value!r}")
+    return value
+
+
+def cmd_ros(args) -> int:
+    from ..ros import require_cyclonedds
+    from ..scenarios import load_scenario
+
+    require_cyclonedds()
+    scenario = load_scenario(args.scenario)
+    s = _ros_settings(args, scenario)
+    rate = _positive(args.rate, "--rate") or s["file"].get("rate", 20.0)
+    timeout = _positive(args.timeout, "--timeout") or s["file"].get("timeout", 0.5)
+    _positive(args.t_end, "--t-end")
+    from ..ros.bridge import run_bridge
+
+    run_bridge(scenario, s["namespaces"], rate=rate, domain=s["domain"], timeout=timeout,
+               t_end=args.t_end, forever=args.forever, odom_origin=args.odom_origin,
+               predict_odom=not args.no_predict, stamped=args.stamped, summary=args.summary,
+               log=_log(args, "phalanx ros"))
+    return 0
+
+
+def cmd_ros_sim(args) -> int:
+    from ..ros import require_cyclonedds
+    from ..scenarios import load_scenario
+
+    require_cyclonedds()
+    scenario = load_scenario(args.scenario)
+    s = _ros_settings(args, scenario)
+    rate = _positive(args.rate, "--rate") or 50.0
+    from ..ros.sim import run_sim
+
+    run_sim(scenario, s["namespaces"], rate=rate, domain=s["domain"],
+            duration=args.duration, mute_after=args.mute_after, stamped=args.stamped,
+            out=args.out,
+            log=_log(args, "phalanx ros-sim"))
+    return 0
+
+
+# -- export and animate ---------------------------------------------------------------------
+
+def _load(folder):
+    from ..rundir import load_run
+
+    return load_run(folder)
+
+
+def cmd_export(args) -> int:
+    fmt = args.format
+    if args.mcap:
+        if fmt not in (None, "mcap"):
+            raise ValueError(f"--mcap: conflicts with --format {fmt}")
+        fmt = "mcap"
+    if fmt is None:
+        raise ValueError("export: choose a format: --mcap or --format "
+                         f"{'|'.join(EXPORT_FORMATS)}")
+    folder = Path(args.folder)
+    out = Path(args.out) if args.out else folder / _DEFAULT_NAMES[fmt]
+    if fmt == "mcap":
+        from ..io.mcap import require_mcap, write_mcap
+
+        require_mcap()
+        result = _load(folder)
+        info = write_mcap(result, out)
+        what = f"{info['messages']} messages on {info['topics']} topics"
+    else:
+        from ..io.parquet import require_pyarrow, write_parquet
+
+        require_pyarrow()
+        result = _load(folder)
+        write_parquet(result, out)
+        what = f"{len(result.t) * len(result.names)} rows"
+    if not args.quiet:
+        print(f"wrote {out} ({what})")
+    return 0
+
+
+def cmd_animate(args) -> int:
+    from ..animate import animate
+
+    folder = Path(args.folder)
+    out = Path(args.out) if args.out else folder / "animation.mp4"
+    if args.dpi <= 0:
+        raise ValueError(f"--dpi: must be > 0, got {args.dpi}")
+    result = _load(folder)
+    info = animate(result, out, fps=args.fps, speed=args.speed, trail=args.trail,
+                   dpi=args.dpi, progress=False if args.quiet else None)
+    if not args.quiet:
+        print(f"wrote {out} ({info['frames']} frames at {info['fps']:g} fps, "
+              f"{info['speed']:g}x, {info['width']}x{info['height']})")
+    return 0

@@ -1,0 +1,217 @@
+"""A stateful real-time formation controller, for the user's own control loop.
+
+:class:`FormationController` runs the simulator's feedback on measured poses instead of
+simulated ones.  Call :meth:`~FormationController.update` at any rate with the time since the
+formation started and the robots' latest poses; it returns the commands (v, omega) of eqs.
+(11) and (15) after the saturation (3), for every robot at once::
+
+    ctrl = FormationController(phalanx.load_scenario("paper"), timeout=0.5)
+    while running:
+        v, omega = ctrl.update(time.monotonic() - t0, poses)   # poses: (N, 3) or a dict
+        send(v, omega)
+
+It is the same maths as :func:`phalanx.simulate` (``scenario.reference()``,
+:class:`~phalanx.simulation.LoopParams` and :func:`~phalanx.simulation.closed_loop`), and it
+carries the virtual robots' held heading offsets (phi, eq. 8 in ERRATA.md) from one call to
+the next as the simulator does from one step to the next: fed with the simulator's poses on
+the simulator's time grid it reproduces the simulator's commands exactly.
+
+Missing and stale poses: a robot whose pose is missing in a call (a NaN row, or a name left
+out of the dict) keeps its last valid pose; once that pose is older than ``timeout`` seconds
+(measured in the times passed to ``update``) the robot gets a zero command, and so does a
+robot that was never seen.  It is driven again as soon as a valid pose comes in.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from .control import TrackingError
+from .simulation import LoopParams, closed_loop
+
+__all__ = ["FormationController"]
+
+
+class FormationController:
+    """Real-time controller of the formation of ``scenario``, one command per robot per call.
+
+    Parameters
+    ----------
+    scenario : a :class:`~phalanx.scenarios.Scenario` (its reference, offsets, gains and
+        limits are used; its ``[simulation]`` settings are not, except that at and after
+        ``t_end`` the reference is taken as its left limit, as the simulator does).
+    timeout : seconds (> 0, ``math.inf`` for never) after a robot's last valid pose at which
+        its command becomes zero: the safety stop for stale data.
+
+    Times ``t`` passed to :meth:`update` are seconds since the formation started (the
+    reference's t = 0), non-decreasing from call to call; poses are (x m, y m, theta rad) in
+    the reference's world frame.
+    """
+
+    def __init__(self, scenario, *, timeout: float = 0.5):
+        try:
+            timeout = float(timeout)
+        except (TypeError, ValueError):
+            raise ValueError(f"timeout: expected a number of seconds, got {timeout!r}") from None
+        if not timeout > 0:  # also rejects NaN
+            raise ValueError(f"timeout: must be > 0 s (inf for no timeout), got {timeout!r}")
+        self.scenario = scenario
+        self.timeout = timeout
+        self.reference = scenario.reference()
+        self.params = LoopParams.from_scenario(scenario)
+        if self.params.shape != (scenario.n_robots,):
+            raise ValueError(f"scenario: expected parameters for {scenario.n_robots} robots, "
+                             f"got shape {self.params.shape}")
+        self.names = tuple(scenario.names)
+        self._index = {name: i for i, name in enumerate(self.names)}
+        self._t_end = float(scenario.simulation.t_end)
+        self.reset()
+
+    # -- state -------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget every pose, command and held heading offset: as if just built."""
+        n = len(self.names)
+        self._phi = np.zeros(n)
+        self._seen = np.full(n, -np.inf)  # time of each robot's last valid pose
+        self._pose = np.full((n, 3), np.nan)  # each robot's last valid pose
+        self._active = np.zeros(n, dtype=bool)
+        self._v = np.zeros(n)
+        self._omega = np.zeros(n)
+        nan = np.full(n, np.nan)
+        self._error = TrackingError(nan, nan.copy(), nan.copy())
+        self._virtual = None
+        self._t = None
+
+    @property
+    def n(self) -> int:
+        """Number of robots."""
+        return len(self.names)
+
+    @property
+    def t(self) -> float | None:
+        """Time of the last :meth:`update` (s), None before the first."""
+        return self._t
+
+    @property
+    def command(self) -> tuple[np.ndarray, np.ndarray]:
+        """The last commands ``(v, omega)`` (m/s, rad/s), each (N,); zeros before the first
+        update."""
+        return self._v.copy(), self._omega.copy()
+
+    @property
+    def v(self) -> np.ndarray:
+        """The last linear velocity commands, m/s, (N,)."""
+        return self._v.copy()
+
+    @property
+    def omega(self) -> np.ndarray:
+        """The last angular velocity commands, rad/s, (N,)."""
+        return self._omega.copy()
+
+    @property
+    def error(self) -> TrackingError:
+        """The tracking errors of eq. (9) at the last update, each (N,): e_x, e_y (m) in the
+        robot's frame, e_theta (rad); NaN for robots without a fresh pose (inactive)."""
+        return TrackingError(*(a.copy() for a in self._error))
+
+    @property
+    def position_error(self) -> np.ndarray:
+        """Distance (m) from each robot to its virtual robot at the last update; NaN for
+        inactive robots."""
+        return np.hypot(self._error.e_x, self._error.e_y)
+
+    @property
+    def active(self) -> np.ndarray:
+        """Which robots were driven at the last update (a pose no older than timeout)."""
+        return self._active.copy()
+
+    @property
+    def last_seen(self) -> np.ndarray:
+        """Time (s) of each robot's last valid pose; -inf if never."""
+        return self._seen.copy()
+
+    @property
+    def pose(self) -> np.ndarray:
+        """Each robot's last valid pose, (N, 3); NaN rows for robots never seen."""
+        return self._pose.copy()
+
+    @property
+    def virtual(self):
+        """The virtual robots (:class:`~phalanx.virtual.VirtualRobots`) at the last update,
+        None before the first."""
+        return self._virtual
+
+    # -- the loop ----------------------------------------------------------------------------
+    def poses_array(self, poses) -> np.ndarray:
+        """``poses`` as a float (N, 3) array with NaN rows for missing robots.
+
+        Accepts an (N, 3) array-like in scenario order (NaN rows: missing) or a mapping robot
+        name -> (x, y, theta) (names left out: missing)."""
+        n = self.n
+        if isinstance(poses, Mapping):
+            unknown = [k for k in poses if k not in self._index]
+            if unknown:
+                raise ValueError(f"poses: no robot named {unknown[0]!r}; robots: "
+                                 f"{', '.join(self.names)}")
+            out = np.full((n, 3), np.nan)
+            if poses:
+                idx = np.fromiter((self._index[k] for k in poses), dtype=int, count=len(poses))
+                try:
+                    values = np.asarray(list(poses.values()), dtype=float)
+                except (TypeError, ValueError):
+                    raise ValueError("poses: expected (x, y, theta) numbers for each robot")\
+                        from None
+                if values.shape != (len(poses), 3):
+                    raise ValueError("poses: expected (x, y, theta) for each robot, got shape "
+                                     f"{values.shape[1:]}")
+                out[idx] = values
+            return out
+        try:
+            out = np.array(poses, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError("poses: expected an (N, 3) array of (x, y, theta) or a dict "
+                             "name -> pose") from None
+        if out.shape != (n, 3):
+            raise ValueError(f"poses: expected shape ({n}, 3) (one (x, y, theta) row per robot),"
+                             f" got {out.shape}")
+        return out
+
+    def update(self, t, poses) -> tuple[np.ndarray, np.ndarray]:
+        """Commands for every robot at time ``t`` (s) from their ``poses``.
+
+        ``poses``: (N, 3) rows (x, y, theta) in scenario order with NaN rows (any NaN) for
+        robots whose pose is missing, or a dict name -> (x, y, theta).  Returns ``(v,
+        omega)``, each (N,), in m/s and rad/s: eqs. (9), (11), (15) and the saturation (3) on
+        each robot's latest valid pose, and exactly zero for robots whose latest valid pose
+        is older than ``timeout`` (or that were never seen).
+        """
+        try:
+            t = float(t)
+        except (TypeError, ValueError):
+            raise ValueError(f"t: expected a time in seconds, got {t!r}") from None
+        if not math.isfinite(t):
+            raise ValueError(f"t: expected a finite time in seconds, got {t!r}")
+        if self._t is not None and t < self._t:
+            raise ValueError(f"t: time must not decrease, got {t!r} after {self._t!r}")
+        pose = self.poses_array(poses)
+        valid = np.all(np.isfinite(pose), axis=1)
+        self._seen = np.where(valid, t, self._seen)
+        self._pose = np.where(valid[:, None], pose, self._pose)
+        active = (t - self._seen) <= self.timeout
+        # The virtual robots do not depend on the poses: phi is carried for every robot.
+        side = "left" if t >= self._t_end else "right"
+        lead = self.reference.evaluate(np.float64(t), side=side)
+        vr = self.params.virtual(lead, t, self._phi)
+        held = np.where(active[:, None], self._pose, 0.0)  # no NaN arithmetic for inactive
+        err, v, w = closed_loop(held[:, 0], held[:, 1], held[:, 2], vr, self.params)
+        self._phi = np.broadcast_to(vr.phi, (self.n,)).astype(float)
+        self._v = np.where(active, v, 0.0)
+        self._omega = np.where(active, w, 0.0)
+        self._error = TrackingError(*(np.where(active, e, np.nan) for e in err))
+        self._active = active
+        self._virtual = vr
+        self._t = t
+        return self._v.copy(), self._omega.copy()

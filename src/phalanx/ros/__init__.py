@@ -1,0 +1,33 @@
+"""ROS 2 over DDS, with no ROS install: the bridge that drives real robots and a simulator that
+poses as them.
+
+* :mod:`phalanx.ros.types` -- the ROS 2 messages phalanx speaks (nav_msgs/Odometry,
+  geometry_msgs/Twist and what they contain) as cyclonedds IDL structs with ROS 2's own wire
+  type names (``nav_msgs::msg::dds_::Odometry_``...);
+* :mod:`phalanx.ros.bridge` -- ``phalanx ros``: per robot, subscribe ``/<ns>/odom`` and
+  publish ``/<ns>/cmd_vel`` computed by :class:`phalanx.controller.FormationController`;
+* :mod:`phalanx.ros.sim` -- ``phalanx ros-sim``: unicycles that publish odom and obey cmd_vel;
+* :mod:`phalanx.ros.names` -- robot namespaces and topic names (no DDS needed);
+* :mod:`phalanx.ros.msgdefs` -- the ROS 2 ``.msg`` definitions as text (for MCAP files).
+
+DDS comes from the extra ``[ros]`` (``pip install 'phalanx[ros]'``, the ``cyclonedds``
+package), imported only when a bridge or simulator starts.
+"""
+
+from __future__ import annotations
+
+__all__ = ["require_cyclonedds"]
+
+INSTALL_HINT = "pip install 'phalanx[ros]'"
+
+
+def require_cyclonedds():
+    """Import and return the ``cyclonedds`` package; ValueError with the install command when
+    it is missing."""
+    try:
+        import cyclonedds
+        import cyclonedds.domain  # noqa: F401  (loads the DDS library itself)
+    except ImportError as exc:
+        raise ValueError(f"ROS 2 support needs cyclonedds ({exc}); install it with: "
+                         f"{INSTALL_HINT}") from None
+    return cyclonedds

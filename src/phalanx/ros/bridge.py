@@ -1,0 +1,227 @@
+"""``phalanx ros``: drive a formation of ROS 2 robots over DDS.
+
+Per robot it subscribes to ``<ns>/odom`` (nav_msgs/msg/Odometry) and publishes
+``<ns>/cmd_vel`` (geometry_msgs/msg/Twist: ``linear.x`` = v, ``angular.z`` = omega) at a fixed
+rate, computed by :class:`~phalanx.controller.FormationController` from the newest odometry of
+every robot.
+
+* The formation's clock (the reference's t = 0) starts once odometry has come in from every
+  robot; until then nothing is published.
+* A robot whose newest odometry is older than ``timeout`` gets zero velocity (the safety
+  stop) until its odometry comes back; this is logged.
+* At ``t_end`` (unless ``forever``), on Ctrl-C (SIGINT) and on SIGTERM the bridge publishes
+  zero velocities to every robot, waits (at most 1 s) for reliable subscribers to acknowledge
+  them, and returns.
+* Each new odometry pose is carried forward to the control instant along the (v, omega) it
+  reports, over its age from its header stamp (:func:`predict`; ``predict_odom=False`` uses
+  the poses as they come).
+* Odometry poses are taken in the scenario's world frame (``odom_origin="world"``: e.g. the
+  simulator, or a localisation system), or relative to each robot's start pose
+  (``odom_origin="start"``: each robot's odometry started at (0, 0, 0) where the robot stood
+  on its scenario start pose, as a TurtleBot's wheel odometry does when it boots there).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..controller import FormationController
+from ..kinematics import unicycle_step
+from ..simulation import initial_poses
+from ._dds import Robots, StopFlag, sleep_until
+from .names import topic
+
+__all__ = ["run_bridge", "ODOM_ORIGINS", "compose"]
+
+ODOM_ORIGINS = ("world", "start")
+
+
+def _stderr(line: str) -> None:
+    sys.stderr.write(f"phalanx ros: {line}\n")
+    sys.stderr.flush()
+
+
+def compose(origin, pose):
+    """Poses ``pose`` (rows x, y, theta) given in frames whose origins are the poses
+    ``origin`` (rows), expressed in the world frame: ``origin ⊕ pose``."""
+    origin = np.asarray(origin, dtype=float)
+    pose = np.asarray(pose, dtype=float)
+    c, s = np.cos(origin[:, 2]), np.sin(origin[:, 2])
+    return np.column_stack([origin[:, 0] + c * pose[:, 0] - s * pose[:, 1],
+                            origin[:, 1] + s * pose[:, 0] + c * pose[:, 1],
+                            origin[:, 2] + pose[:, 2]])
+
+
+def _odom(samples, n: int) -> np.ndarray:
+    """(n, 6) rows (x, y, theta, stamp s, v, omega) of the newest odometry samples; NaN rows
+    where None."""
+    from .types import yaw_of
+
+    out = np.full((n, 6), np.nan)
+    for i, msg in enumerate(samples):
+        if msg is not None:
+            p, tw, st = msg.pose.pose, msg.twist.twist, msg.header.stamp
+            out[i] = (p.position.x, p.position.y, yaw_of(p.orientation),
+                      st.sec + 1e-9 * st.nanosec, tw.linear.x, tw.angular.z)
+    return out
+
+
+def predict(odom: np.ndarray, now: float, horizon: float) -> np.ndarray:
+    """Poses (n, 3) of odometry rows ``odom`` (x, y, theta, stamp, v, omega) carried forward
+    to the wall-clock time ``now`` along the exact arc of their own (v, omega): over their
+    age ``now - stamp``, clipped to [0, horizon] (a stamp from the future or too far in the
+    past, i.e. unsynchronized clocks, is not extrapolated beyond that)."""
+    age = now - odom[:, 3]
+    age = np.where(np.isfinite(age) & (age >= 0.0) & (age <= horizon), age, 0.0)
+    v = np.where(np.isfinite(odom[:, 4]), odom[:, 4], 0.0)
+    w = np.where(np.isfinite(odom[:, 5]), odom[:, 5], 0.0)
+    x, y, th = unicycle_step(odom[:, 0], odom[:, 1], odom[:, 2], v, w, age)
+    return np.column_stack([x, y, th])
+
+
+def _publish(robots, v, omega, stamped: bool) -> None:
+    """Write (v, omega) to every robot's cmd_vel: a Twist, or a TwistStamped (frame
+    ``base_link``, stamped now)."""
+    from .types import Header, Twist, TwistStamped, Vector3, stamp
+
+    head = Header(stamp=stamp(time.time()), frame_id="base_link") if stamped else None
+    for writer, vi, wi in zip(robots.writers, v, omega, strict=True):
+        tw = Twist(linear=Vector3(float(vi), 0.0, 0.0), angular=Vector3(0.0, 0.0, float(wi)))
+        writer.write(TwistStamped(header=head, twist=tw) if stamped else tw)
+
+
+def _json_list(a):
+    return [None if not math.isfinite(x) else float(x) for x in np.ravel(a)]
+
+
+def run_bridge(scenario, namespaces: dict, *, rate: float = 20.0, domain: int = 0,
+               timeout: float = 0.5, t_end: float | None = None, forever: bool = False,
+               odom_origin: str = "world", predict_odom: bool = True, stamped: bool = False,
+               summary=None, log=_stderr) -> dict:
+    """Run the bridge until ``t_end`` (default the scenario's), a signal or forever.
+
+    ``namespaces``: robot name -> ROS 2 namespace (see :mod:`phalanx.ros.names`), every
+    robot of the scenario.  ``rate`` in Hz, ``timeout`` in s.  ``predict_odom``: carry each
+    new odometry pose forward to the control instant along its own reported (v, omega), over
+    its age from its header stamp (see :func:`predict`; needs the robots' clocks synchronized
+    with this computer's, as TF does; off: use the poses as they come).  ``stamped``:
+    publish geometry_msgs/msg/TwistStamped (frame ``base_link``) instead of Twist, for bases
+    whose cmd_vel is stamped.
+
+    Returns (and writes as JSON to ``summary``, if given) what happened: the stop reason,
+    the last time and, per robot, the last pose and the tracking errors of the last update
+    at which it had new odometry.
+    """
+    if not (math.isfinite(rate) and rate > 0):
+        raise ValueError(f"--rate: must be a positive number of Hz, got {rate!r}")
+    if odom_origin not in ODOM_ORIGINS:
+        raise ValueError(f"--odom-origin: must be one of {', '.join(ODOM_ORIGINS)}, got "
+                         f"{odom_origin!r}")
+    names = scenario.names
+    if set(namespaces) != set(names):
+        raise ValueError("namespaces: expected one namespace per robot: "
+                         f"{', '.join(names)}")
+    t_end = float(scenario.simulation.t_end if t_end is None else t_end)
+    controller = FormationController(scenario, timeout=timeout)
+    origin = np.column_stack(initial_poses(scenario))
+    from .types import Odometry, Twist, TwistStamped  # ValueError if cyclonedds is missing
+
+    ns = {name: namespaces[name] for name in names}
+    n = len(names)
+    robots = Robots(domain, ns, ("odom", Odometry),
+                    ("cmd_vel", TwistStamped if stamped else Twist))
+    reason, t, updates = "not started", None, 0
+    fresh_err = np.full((3, n), np.nan)
+    period = 1.0 / rate
+    with StopFlag() as stop:
+        try:
+            log(f"{n} robots on DDS domain {domain}, control at {rate:g} Hz, odometry "
+                f"timeout {timeout:g} s, odometry in the {odom_origin} frame"
+                + (", cmd_vel stamped" if stamped else ""))
+            for name in names:
+                log(f"  {name}: {topic(ns[name], 'odom')} -> {topic(ns[name], 'cmd_vel')}")
+            # Warm up (first calls are slower) so that t = 0 is when the first command goes.
+            controller.update(0.0, origin)
+            controller.reset()
+            (TwistStamped if stamped else Twist)().serialize()  # ~10 ms, once
+            Odometry.deserialize(Odometry().serialize())
+            pending = np.full((n, 6), np.nan)
+            log("waiting for odometry from every robot (Ctrl-C to stop)")
+            next_note = time.monotonic() + 5.0
+            while not stop.stopped:
+                got = _odom(robots.take_latest(), n)
+                fresh = np.all(np.isfinite(got[:, :3]), axis=1)
+                pending[fresh] = got[fresh]
+                have = np.all(np.isfinite(pending[:, :3]), axis=1)
+                if have.all():
+                    break
+                if time.monotonic() >= next_note:
+                    log("still waiting for " + ", ".join(np.array(names)[~have]))
+                    next_note += 5.0
+                sleep_until(time.monotonic() + period, stop)
+            if not stop.stopped:
+                log(f"odometry from all {n} robots: formation clock started")
+                reason = "t_end"
+                active = np.ones(n, dtype=bool)
+                t0 = time.monotonic()
+                k, odom = 0, pending
+                while not stop.stopped:
+                    t, wall = time.monotonic() - t0, time.time()
+                    if not forever and t > t_end:
+                        break
+                    new = np.all(np.isfinite(odom[:, :3]), axis=1)
+                    poses = odom[:, :3].copy()
+                    if predict_odom:
+                        poses[new] = predict(odom[new], wall, timeout)
+                    if odom_origin == "start":
+                        poses = compose(origin, poses)
+                    v, w = controller.update(t, poses)
+                    _publish(robots, v, w, stamped)
+                    updates += 1
+                    now_active = controller.active
+                    # The errors of the robots with a new pose at this update.
+                    fresh_err = np.where(new, np.array(controller.error), fresh_err)
+                    for i in np.flatnonzero(now_active != active):
+                        if now_active[i]:
+                            log(f"{names[i]}: odometry back at t = {t:.2f} s: driving again")
+                        else:
+                            log(f"{names[i]}: no odometry for more than {timeout:g} s at t = "
+                                f"{t:.2f} s: safety stop (zero cmd_vel)")
+                    active = now_active
+                    k += 1
+                    deadline = t0 + k * period
+                    if deadline < time.monotonic() - period:  # overran: skip missed ticks
+                        k = int((time.monotonic() - t0) / period) + 1
+                        deadline = t0 + k * period
+                    sleep_until(deadline, stop)
+                    odom = _odom(robots.take_latest(), n)
+            if stop.stopped:
+                reason = stop.signal or "signal"
+        finally:
+            try:
+                zero = np.zeros(n)
+                _publish(robots, zero, zero, stamped)
+                robots.wait_for_acks(1.0)
+                log(f"stopped ({reason}): published zero cmd_vel to all {n} robots")
+            finally:
+                robots.close()
+    info = {
+        "scenario": scenario.name, "robots": list(names), "namespaces": ns, "domain": domain,
+        "rate": rate, "timeout": timeout, "odom_origin": odom_origin,
+        "predict_odom": bool(predict_odom), "stamped": bool(stamped), "stop": reason,
+        "t": t, "updates": updates, "active": [bool(a) for a in controller.active],
+        "last_seen": _json_list(controller.last_seen),
+        "poses": [_json_list(p) for p in controller.pose],
+        "errors": {"e_x": _json_list(fresh_err[0]), "e_y": _json_list(fresh_err[1]),
+                   "e_theta": _json_list(fresh_err[2]),
+                   "position": _json_list(np.hypot(fresh_err[0], fresh_err[1]))},
+    }
+    if summary is not None:
+        Path(summary).write_text(json.dumps(info, indent=2) + "\n", encoding="utf-8")
+    return info
