@@ -168,3 +168,16 @@ def test_console_script_runs_without_traceback(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.strip().startswith("phalanx: error:")
     assert "leader" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_run_writes_mcap_and_parquet_when_asked(tmp_path):
+    pytest.importorskip("mcap_ros2", reason="extra [mcap] not installed")
+    pq = pytest.importorskip("pyarrow.parquet", reason="extra [parquet] not installed")
+    out = tmp_path / "o"
+    assert main(["run", "paper", "--t-end", "1", "--out", str(out), "--no-plots", "--quiet",
+                 "--mcap", "--format", "parquet"]) == 0
+    assert (out / "run.mcap").stat().st_size > 0
+    table = pq.read_table(out / "trajectory.parquet")
+    with open(out / "trajectory.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert table.num_rows == len(rows) - 1 and table.column_names == rows[0]

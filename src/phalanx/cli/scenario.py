@@ -37,6 +37,11 @@ def register(sub) -> None:
                      help="robot radius for close approaches, m (default: the file's, 0.04)")
     run.add_argument("--report", action="store_true",
                      help="also write DIR/report.html, the self-contained HTML report")
+    run.add_argument("--mcap", action="store_true",
+                     help="also write DIR/run.mcap with ROS 2 messages (extra [mcap])")
+    run.add_argument("--format", choices=("csv", "parquet"), default="csv",
+                     help="trajectory format: csv (always written) or also parquet "
+                     "(DIR/trajectory.parquet, extra [parquet])")
     run.add_argument("--quiet", action="store_true", help="print nothing on success")
     run.set_defaults(func=cmd_run)
 
@@ -79,6 +84,14 @@ def cmd_run(args) -> int:
     from ..rundir import write_run
     from ..simulation import simulate
 
+    if args.mcap:
+        from ..io.mcap import require_mcap
+
+        require_mcap()  # fail before simulating when the extra is missing
+    if args.format == "parquet":
+        from ..io.parquet import require_pyarrow
+
+        require_pyarrow()
     scenario = load_with_overrides(args)
     for key in ("settle_band", "robot_radius"):
         if getattr(args, key) is not None and not getattr(args, key) > 0:
@@ -90,7 +103,8 @@ def cmd_run(args) -> int:
                               robot_radius=args.robot_radius) if len(result.t) > 1 else None
     figures = _robot_figures(args.robot_figures)
     write_run(result, out, plots=not args.no_plots, summary=rows, robot_figures=figures,
-              metrics=metrics, report=args.report)
+              metrics=metrics, report=args.report,
+              extra=_exports(result, args.mcap, args.format) if len(result.t) else None)
     if not args.quiet:
         sim = scenario.simulation
         print(f"{scenario.name}: {len(result.names)} robots, t = 0..{sim.t_end:g} s, "
@@ -102,6 +116,24 @@ def cmd_run(args) -> int:
             print(format_metrics(metrics))
         print(f"wrote {out}")
     return 0
+
+
+def _exports(result, mcap: bool, fmt: str):
+    """A writer of the optional MCAP and Parquet files into the run's temporary folder."""
+    if not mcap and fmt == "csv":
+        return None
+
+    def write(folder):
+        if mcap:
+            from ..io.mcap import write_mcap
+
+            write_mcap(result, folder / "run.mcap")
+        if fmt == "parquet":
+            from ..io.parquet import write_parquet
+
+            write_parquet(result, folder / "trajectory.parquet")
+
+    return write
 
 
 def _robot_figures(text: str) -> int | None:
