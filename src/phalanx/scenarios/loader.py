@@ -251,6 +251,9 @@ def _robot_overrides(rob: dict, controller, limits, faults=None) -> dict:
     out = {}
     if "faults" in rob:
         _check_keys(rob["faults"], FAULT_KEYS, "faults")
+        if "seed" in rob["faults"]:
+            raise ScenarioError("one seed drives every robot's noise and losses: set it in "
+                                "the [faults] table", "faults.seed")
         base = asdict(faults) if faults is not None else {}
         out["faults"] = _within("faults", FaultSpec, **{**base, **rob["faults"]})
     if "gains" in rob:
