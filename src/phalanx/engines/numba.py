@@ -32,25 +32,31 @@ _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 
 
-def _kernel(lead, off, varying, dts, recrow, kx, ky, kth, vmax, wmax, sat,
-            x, y, th, phi, out):
-    """Advance every robot over one chunk.  lead: (7, K) leader samples; off: (6, K or 1, M)
-    offsets and rates; dts: (K,) step lengths (0: no step); recrow: (K,) output row or -1;
-    per-robot (M,) arrays; out: (14, R, M)."""
-    m = x.shape[0]
-    n_steps = dts.shape[0]
-    for i in numba.prange(m):
-        xi, yi, ti, ph = x[i], y[i], th[i], phi[i]
-        for k in range(n_steps):
-            kk = k if varying else 0
-            lx, ly = off[0, kk, i], off[1, kk, i]
-            lxd, lyd, lxdd, lydd = off[2, kk, i], off[3, kk, i], off[4, kk, i], off[5, kk, i]
-            xl, yl, tl, vl, wl, vdl, wdl = (lead[0, k], lead[1, k], lead[2, k], lead[3, k],
-                                             lead[4, k], lead[5, k], lead[6, k])
-            # eqs. (4)-(8): the virtual robot
-            c, s = math.cos(tl), math.sin(tl)
-            xf = xl + c * lx - s * ly
-            yf = yl + s * lx + c * ly
+def _robot(i, lead, trig, off, varying, dts, recrow, kx, ky, kth, vmax, wmax, sat,
+           x, y, th, phi, out):
+    """Advance robot i over one chunk.  lead: (7, K) leader samples; trig: (2, K) cos and sin
+    of the leader's heading; off: (6, K or 1, M) offsets and rates; dts: (K,) step lengths
+    (0: no step); recrow: (K,) output row or -1; per-robot (M,) arrays; out: (14, R, M).
+
+    The same formulas as the numpy engine, in the same order, so that the two agree to the
+    last bit wherever libm and numpy round sin and cos alike (tested to 1e-12).  The virtual
+    robot's heading offset, v_f and omega_f are recomputed only when the leader's (v, omega,
+    rates) or the offsets change, which gives the same values without the atan2 and sqrt."""
+    xi, yi, ti, ph = x[i], y[i], th[i], phi[i]
+    vf = wf = 0.0
+    prev = (math.nan, math.nan, math.nan, math.nan)
+    for k in range(dts.shape[0]):
+        kk = k if varying else 0
+        lx, ly = off[0, kk, i], off[1, kk, i]
+        lxd, lyd, lxdd, lydd = off[2, kk, i], off[3, kk, i], off[4, kk, i], off[5, kk, i]
+        xl, yl, tl, vl, wl, vdl, wdl = (lead[0, k], lead[1, k], lead[2, k], lead[3, k],
+                                         lead[4, k], lead[5, k], lead[6, k])
+        # eqs. (4)-(8): the virtual robot
+        c, s = trig[0, k], trig[1, k]
+        xf = xl + c * lx - s * ly
+        yf = yl + s * lx + c * ly
+        if varying or (vl, wl, vdl, wdl) != prev:
+            prev = (vl, wl, vdl, wdl)
             qx = vl - wl * ly + lxd
             qy = wl * lx + lyd
             qxd = vdl - wdl * ly - wl * lyd + lxdd
@@ -68,48 +74,63 @@ def _kernel(lead, off, varying, dts, recrow, kx, ky, kth, vmax, wmax, sat,
                 if math.hypot(qxd, qyd) > SPEED_EPS:
                     sd = 1.0 if qxd >= 0.0 else -1.0
                     ph = math.atan2(sd * qyd, sd * qxd)
-            tf = tl + ph
-            # eq. (9): tracking error
-            dx, dy = xf - xi, yf - yi
-            ct, st = math.cos(ti), math.sin(ti)
-            ex = ct * dx + st * dy
-            ey = -st * dx + ct * dy
-            eth = _PI - ((_PI - (tf - ti)) % _TWO_PI)
-            if eth <= -_PI:
-                eth += _TWO_PI
-            # eqs. (11), (15), then (3)
-            v = kx[i] * ex + vf * math.cos(eth)
-            w = wf + vf * ky[i] * ey + kth[i] * ky[i] * math.sin(eth)
-            if sat:
-                rv = abs(v) / vmax[i]
-                rw = abs(w) / wmax[i]
-                delta = max(max(rv, rw), 1.0)
-                v = math.copysign(vmax[i], v) if rv >= delta else v / delta
-                w = math.copysign(wmax[i], w) if rw >= delta else w / delta
-            r = recrow[k]
-            if r >= 0:
-                out[0, r, i], out[1, r, i], out[2, r, i] = xi, yi, ti
-                out[3, r, i], out[4, r, i], out[5, r, i] = xf, yf, tf
-                out[6, r, i], out[7, r, i], out[8, r, i], out[9, r, i] = v, w, vf, wf
-                out[10, r, i], out[11, r, i], out[12, r, i] = ex, ey, eth
-                sh = math.sin(0.5 * eth)
-                out[13, r, i] = 0.5 * (ex * ex + ey * ey) + 2.0 * sh * sh / ky[i]
-            # eq. (1): exact step (the chord form, numpy.sinc as numpy computes it)
-            dt = dts[k]
-            if dt > 0.0:
-                half = 0.5 * w * dt
-                u = half / _PI
-                yv = _PI * (u if u != 0.0 else 1.0e-20)
-                chord = v * dt * (math.sin(yv) / yv)
-                mid = ti + half
-                xi = xi + chord * math.cos(mid)
-                yi = yi + chord * math.sin(mid)
-                ti = ti + 2.0 * half
-        x[i], y[i], th[i], phi[i] = xi, yi, ti, ph
+        tf = tl + ph
+        # eq. (9): tracking error, e_theta wrapped to (-pi, pi] as numpy's wrap_angle does
+        dx, dy = xf - xi, yf - yi
+        ct, st = math.cos(ti), math.sin(ti)
+        ex = ct * dx + st * dy
+        ey = -st * dx + ct * dy
+        eth = _PI - ((_PI - (tf - ti)) % _TWO_PI)
+        if eth <= -_PI:
+            eth += _TWO_PI
+        # eqs. (11), (15), then (3)
+        v = kx[i] * ex + vf * math.cos(eth)
+        w = wf + vf * ky[i] * ey + kth[i] * ky[i] * math.sin(eth)
+        if sat:
+            rv = abs(v) / vmax[i]
+            rw = abs(w) / wmax[i]
+            delta = max(max(rv, rw), 1.0)
+            v = math.copysign(vmax[i], v) if rv >= delta else v / delta
+            w = math.copysign(wmax[i], w) if rw >= delta else w / delta
+        r = recrow[k]
+        if r >= 0:
+            out[0, r, i], out[1, r, i], out[2, r, i] = xi, yi, ti
+            out[3, r, i], out[4, r, i], out[5, r, i] = xf, yf, tf
+            out[6, r, i], out[7, r, i], out[8, r, i], out[9, r, i] = v, w, vf, wf
+            out[10, r, i], out[11, r, i], out[12, r, i] = ex, ey, eth
+            sh = math.sin(0.5 * eth)
+            out[13, r, i] = 0.5 * (ex * ex + ey * ey) + 2.0 * sh * sh / ky[i]
+        # eq. (1): exact step (the chord form, numpy.sinc as numpy computes it)
+        dt = dts[k]
+        if dt > 0.0:
+            half = 0.5 * w * dt
+            u = half / _PI
+            yv = _PI * (u if u != 0.0 else 1.0e-20)
+            chord = v * dt * (math.sin(yv) / yv)
+            mid = ti + half
+            xi = xi + chord * math.cos(mid)
+            yi = yi + chord * math.sin(mid)
+            ti = ti + 2.0 * half
+    x[i], y[i], th[i], phi[i] = xi, yi, ti, ph
 
 
-_serial = numba.njit(cache=True, nogil=True)(_kernel)
-_parallel = numba.njit(cache=True, nogil=True, parallel=True)(_kernel)
+_robot_jit = numba.njit(inline="always", cache=True, nogil=True)(_robot)
+
+
+@numba.njit(cache=True, nogil=True)
+def _serial(lead, trig, off, varying, dts, recrow, kx, ky, kth, vmax, wmax, sat,
+            x, y, th, phi, out):
+    for i in range(x.shape[0]):
+        _robot_jit(i, lead, trig, off, varying, dts, recrow, kx, ky, kth, vmax, wmax, sat,
+                   x, y, th, phi, out)
+
+
+@numba.njit(cache=True, nogil=True, parallel=True)
+def _parallel(lead, trig, off, varying, dts, recrow, kx, ky, kth, vmax, wmax, sat,
+              x, y, th, phi, out):
+    for i in numba.prange(x.shape[0]):
+        _robot_jit(i, lead, trig, off, varying, dts, recrow, kx, ky, kth, vmax, wmax, sat,
+                   x, y, th, phi, out)
 
 
 def _flat(a, shape):
@@ -144,8 +165,9 @@ def run_zoh(reference, p, t, rec, pose, t_end, recorder, bar):
         rc = rec[k0:k0 + chunk]
         recrow = np.where(rc, np.cumsum(rc) - 1, -1).astype(np.int64)
         out = np.empty((len(FIELDS), int(rc.sum()), m))
-        kernel(lead, off, varying, dt_all[k0:k0 + chunk], recrow, kx, ky, kth, vmax, wmax,
-               sat, x, y, th, phi, out)
+        trig = np.stack([np.cos(lead[2]), np.sin(lead[2])])
+        kernel(lead, trig, off, varying, dt_all[k0:k0 + chunk], recrow, kx, ky, kth, vmax,
+               wmax, sat, x, y, th, phi, out)
         if out.shape[1]:
             recorder.append({f: out[j].reshape((-1,) + shape) for j, f in enumerate(FIELDS)})
         bar.update(len(tc))
