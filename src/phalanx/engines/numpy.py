@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control import lyapunov
+from ..control import lyapunov, tracking_error
 from ..kinematics import unicycle_step
-from ..results import FIELDS
 from ..simulation.loop import closed_loop, leader_at
 
 __all__ = ["run_zoh", "chunk_steps"]
@@ -43,19 +42,26 @@ def run_zoh(reference, p, t, rec, pose, t_end, recorder, bar):
         tt = tc.reshape((-1,) + tail)
         vrs = p.virtual(leader_at(reference, tt, t_end), tt, phi, time_axis=0)
         phi = vrs.phi[-1]
-        n_rec = int(rec[k0:k0 + chunk].sum())
-        buf = {f: np.empty((n_rec,) + shape) for f in FIELDS}
+        rc = rec[k0:k0 + chunk]
+        n_rec = int(rc.sum())
+        state = np.empty((5, n_rec) + shape)  # x, y, theta, v, omega at the recorded steps
         r = 0
+        fields = vrs._fields
         for j, k in enumerate(range(k0, k0 + len(tc))):
-            vr = type(vrs)(*(a[j] for a in vrs))
-            err, v, w = closed_loop(x, y, th, vr, p)
-            if rec[k]:
-                for f, value in fields_of(x, y, th, vr, err, v, w, p.k_y).items():
-                    buf[f][r] = value
+            vr = vrs._make(a[j] for a in vrs)
+            _, v, w = closed_loop(x, y, th, vr, p)
+            if rc[j]:
+                state[:, r] = (x, y, th, v, w)
                 r += 1
             if k + 1 < len(t):
                 x, y, th = unicycle_step(x, y, th, v, w, t[k + 1] - t[k])
         if n_rec:
-            recorder.append(buf)
+            # The recorded errors, references and V, for the whole chunk at once: the same
+            # elementwise formulas as in the loop, so the same numbers.
+            vr = vrs._make(np.broadcast_to(getattr(vrs, f), (len(tc),) + shape)[rc]
+                           for f in fields)
+            err = tracking_error(state[0], state[1], state[2], vr.x, vr.y, vr.theta)
+            recorder.append({f: np.broadcast_to(val, (n_rec,) + shape) for f, val in
+                             fields_of(*state[:3], vr, err, *state[3:], p.k_y).items()})
         bar.update(len(tc))
     return (x, y, th), phi
