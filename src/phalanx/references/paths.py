@@ -179,10 +179,25 @@ class Circle(_JetPath):
         self.phase, self.clockwise = float(phase), bool(clockwise)
         self._setup_headings()
 
+    @property
+    def rate(self) -> float:
+        """Angular rate about the centre, rad/s (negative when clockwise)."""
+        return (-1.0 if self.clockwise else 1.0) * 2.0 * np.pi / self.period
+
     def _curve(self, t):
-        rate = (-1.0 if self.clockwise else 1.0) * 2.0 * np.pi / self.period
-        s, c = sin_cos(t * rate + self.phase)
+        s, c = sin_cos(t * self.rate + self.phase)
         return c * self.radius, s * self.radius
+
+    def evaluate(self, t, side: str = "right") -> LeaderState:
+        """Closed form: the heading turns at the constant rate, v and omega are constants
+        (2 pi radius/period and +-2 pi/period) and their rates are exactly zero."""
+        t = np.asarray(t, dtype=float)
+        angle = self.phase + self.rate * t
+        heading = angle + np.copysign(0.5 * np.pi, self.rate)
+        zero = np.zeros_like(t)
+        return place(self.radius * np.cos(angle), self.radius * np.sin(angle), heading,
+                     zero + self.radius * abs(self.rate), zero + self.rate, zero, zero.copy(),
+                     self.center, self.rotation, self.direction)
 
 
 class Lemniscate(_JetPath):
