@@ -4,16 +4,40 @@
 * the hypothesis profile "ci" (no deadline, 100 examples) is loaded by default; choose
   another with ``HYPOTHESIS_PROFILE=dev`` (registered below with fewer examples);
 * the paper's scenario and its two simulations (zoh and continuous) are computed once per
-  session, since several test modules look at them (tests must not modify them).
+  session, since several test modules look at them (tests must not modify them);
+* DDS (cyclonedds) is confined to the loopback interface with multicast off for the whole
+  session and every process it starts, before anything can create a participant: the tests
+  never send anything off this machine.
 """
 
 from __future__ import annotations
 
 import os
+import tempfile
+from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
+
+LOOPBACK_XML = """<?xml version="1.0" encoding="UTF-8"?>
+<CycloneDDS xmlns="https://cdds.io/config">
+  <Domain Id="any">
+    <General>
+      <Interfaces><NetworkInterface address="127.0.0.1"/></Interfaces>
+      <AllowMulticast>false</AllowMulticast>
+    </General>
+    <Discovery>
+      <ParticipantIndex>auto</ParticipantIndex>
+      <MaxAutoParticipantIndex>20</MaxAutoParticipantIndex>
+      <Peers><Peer address="127.0.0.1"/></Peers>
+    </Discovery>
+  </Domain>
+</CycloneDDS>
+"""
+_dds_config = Path(tempfile.mkdtemp(prefix="phalanx-dds-")) / "cyclonedds.xml"
+_dds_config.write_text(LOOPBACK_XML)
+os.environ["CYCLONEDDS_URI"] = _dds_config.as_uri()
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

@@ -45,22 +45,7 @@ needs_dds = pytest.mark.skipif(not HAVE_DDS, reason=WHY)
 
 NAMES = ("leader", "follower1", "follower2")
 
-LOOPBACK_XML = """<?xml version="1.0" encoding="UTF-8"?>
-<CycloneDDS xmlns="https://cdds.io/config">
-  <Domain Id="any">
-    <General>
-      <Interfaces><NetworkInterface address="127.0.0.1"/></Interfaces>
-      <AllowMulticast>false</AllowMulticast>
-    </General>
-    <Discovery>
-      <ParticipantIndex>auto</ParticipantIndex>
-      <MaxAutoParticipantIndex>20</MaxAutoParticipantIndex>
-      <Peers><Peer address="127.0.0.1"/></Peers>
-    </Discovery>
-  </Domain>
-</CycloneDDS>
-"""
-
+from conftest import LOOPBACK_XML  # noqa: E402 - the loopback-only DDS configuration
 
 # -- no DDS needed -------------------------------------------------------------------------
 
