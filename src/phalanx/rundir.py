@@ -110,7 +110,7 @@ def write_run(result, out, *, plots: bool = True, summary: list | None = None,
         if report:
             from .report import write_report
 
-            write_report(tmp, result=result)
+            write_report(tmp, result=result, label=out.resolve())
     return out
 
 

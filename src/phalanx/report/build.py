@@ -190,7 +190,8 @@ def _scenario_section(result, info: dict, n_samples: int) -> str:
                 ("record_dt", sim.record_dt, "s"), ("recorded samples", n_samples, ""),
                 ("robots", s.n_robots, "")]
     g = s.controller
-    gains = [("k_x", g.k_x, "1/s"), ("k_y", g.k_y, "1/m\u00b2"), ("k_theta", g.k_theta, "1/s")]
+    gains = [("k_x", g.k_x, "1/s"), ("k_y", g.k_y, "1/m\u00b2"),
+             ("k_theta", g.k_theta, "m\u00b2/s")]
     if s.limits is None:
         limits = "<p>No <code>[limits]</code>: no saturation.</p>"
     else:
@@ -370,10 +371,11 @@ def _replay_parts(result) -> dict:
 
 # -- the page ------------------------------------------------------------------------------
 
-def render_report(run_dir, *, result=None, exclude=()) -> str:
+def render_report(run_dir, *, result=None, exclude=(), label=None) -> str:
     """The report of the run folder ``run_dir`` as one HTML string (``result``: the run as
     already read, to save reading it again; ``exclude``: file names to leave out, such as the
-    report itself)."""
+    report itself; ``label``: the folder's name to show, if not ``run_dir`` itself, e.g.
+    while the folder is being written under a temporary name)."""
     from .. import __version__
 
     folder = Path(run_dir)
@@ -425,7 +427,7 @@ def render_report(run_dir, *, result=None, exclude=()) -> str:
         "description": _e(description) if description else "",
         "meta": _e(f"{len(result.names)} robots, t = {format_value(float(result.t[0]))}.."
                    f"{format_value(float(result.t[-1]))} s, mode {result.mode}; run folder "
-                   f"{folder.resolve()}; generated {now} by phalanx {__version__}"),
+                   f"{label or folder.resolve()}; generated {now} by phalanx {__version__}"),
         "toc": toc,
         "scenario": _scenario_section(result, info, len(result.t)),
         "figures": figures,
@@ -439,17 +441,19 @@ def render_report(run_dir, *, result=None, exclude=()) -> str:
     return _fill(_template(), values)
 
 
-def write_report(run_dir, out=None, *, result=None) -> Path:
+def write_report(run_dir, out=None, *, result=None, label=None) -> Path:
     """Write the self-contained HTML report of the run folder ``run_dir`` to ``out``
     (default ``run_dir/report.html``; a folder means ``out/report.html``), atomically;
     returns the path written.  ``result``: the run, if already read (skips reading the
-    folder's trajectory again).  Raises ValueError when ``run_dir`` is not a run folder."""
+    folder's trajectory again); ``label``: the folder name to show (see render_report).
+    Raises ValueError when ``run_dir`` is not a run folder."""
     folder = Path(run_dir)
     out = folder / "report.html" if out is None else Path(out)
     if out.is_dir():
         out = out / "report.html"
     same = out.parent.resolve() == folder.resolve() if folder.is_dir() else False
-    text = render_report(folder, result=result, exclude=(out.name,) if same else ())
+    text = render_report(folder, result=result, exclude=(out.name,) if same else (),
+                         label=label)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.{uuid.uuid4().hex[:8]}.tmp")
     try:
