@@ -181,3 +181,17 @@ def test_run_writes_mcap_and_parquet_when_asked(tmp_path):
     with open(out / "trajectory.csv", newline="") as fh:
         rows = list(csv.reader(fh))
     assert table.num_rows == len(rows) - 1 and table.column_names == rows[0]
+
+
+def test_large_recordings_are_streamed_and_written_the_same(tmp_path, monkeypatch):
+    from phalanx.cli import scenario as cli_scenario
+
+    small = tmp_path / "memory"
+    assert main(["run", "paper", "--t-end", "2", "--out", str(small), "--no-plots",
+                 "--quiet"]) == 0
+    monkeypatch.setattr(cli_scenario, "SPOOL_BYTES", 0)  # stream every recording
+    spooled = tmp_path / "spooled"
+    assert main(["run", "paper", "--t-end", "2", "--out", str(spooled), "--no-plots",
+                 "--quiet"]) == 0
+    assert (spooled / "trajectory.csv").read_bytes() == (small / "trajectory.csv").read_bytes()
+    assert not list(tmp_path.glob(".phalanx-record-*"))

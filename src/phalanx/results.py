@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import csv
-import io
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -70,18 +68,23 @@ class Result:
         i = self.index(name)
         return {k: v[:, i] for k, v in self.data.items()}
 
-    def to_csv(self, path) -> None:
+    def to_csv(self, path, rows_per_block: int = 100_000) -> None:
         """Write trajectory.csv: long format, one row per robot per recorded time, columns
-        ``t,robot,`` + :data:`FIELDS`."""
+        ``t,robot,`` + :data:`FIELDS`.  Written in blocks of about ``rows_per_block`` rows,
+        so memory stays bounded for long, large runs (also from memory-mapped records)."""
         T, N = len(self.t), len(self.names)
-        cols = [np.repeat(self.t, N)] + [self.data[f].reshape(T * N) for f in FIELDS]
-        block = np.column_stack(cols)
-        robots = np.tile(np.array(self.names, dtype=object), T)
-        buf = io.StringIO()
-        buf.write(",".join(("t", "robot") + FIELDS) + "\n")
-        for name, row in zip(robots, block.tolist(), strict=True):
-            buf.write(f"{row[0]!r},{name},{','.join(map(repr, row[1:]))}\n")
-        Path(path).write_text(buf.getvalue(), encoding="utf-8")
+        names = np.array(self.names, dtype=object)
+        step = max(1, rows_per_block // max(N, 1))
+        with open(path, "w", encoding="utf-8", newline="") as fh:
+            fh.write(",".join(("t", "robot") + FIELDS) + "\n")
+            for a in range(0, T, step):
+                b = min(T, a + step)
+                cols = [np.repeat(self.t[a:b], N)] + [
+                    np.asarray(self.data[f][a:b]).reshape((b - a) * N) for f in FIELDS]
+                block = np.column_stack(cols)
+                robots = np.tile(names, b - a)
+                fh.write("".join(f"{row[0]!r},{name},{','.join(map(repr, row[1:]))}\n"
+                                 for name, row in zip(robots, block.tolist(), strict=True)))
 
     def leader_to_csv(self, path) -> None:
         """Write the virtual leader (leader.csv): ``t`` + :data:`LEADER_FIELDS`."""

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import re
+import shutil
+import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 from . import number
@@ -79,9 +82,6 @@ def load_with_overrides(args):
 
 
 def cmd_run(args) -> int:
-    from ..metrics import compute_metrics, format_metrics
-    from ..results import format_summary, summary_rows
-    from ..rundir import write_run
     from ..simulation import simulate
 
     if args.mcap:
@@ -97,7 +97,38 @@ def cmd_run(args) -> int:
         if getattr(args, key) is not None and not getattr(args, key) > 0:
             raise ValueError(f"--{key.replace('_', '-')}: must be > 0 (m)")
     out = Path(args.out) if args.out else Path("out") / _safe_name(scenario.name)
-    result = simulate(scenario, engine=args.engine, record=args.record, progress=None)
+    with _spool(scenario, args.record) as record_dir:
+        result = simulate(scenario, engine=args.engine, record=args.record,
+                          record_dir=record_dir, progress=None)
+        _finish_run(args, scenario, result, out)
+    return 0
+
+
+#: Recordings larger than this (bytes) are streamed to disk during the run, not kept in memory.
+SPOOL_BYTES = 256 * 2**20
+
+
+@contextmanager
+def _spool(scenario, record: str):
+    """A temporary folder to stream a large recording into (None for small ones)."""
+    sim = scenario.simulation
+    rows = 1 if record == "final" else 0 if record == "none" else int(
+        sim.t_end / sim.record_dt) + 2
+    if rows * scenario.n_robots * 14 * 8 <= SPOOL_BYTES:
+        yield None
+        return
+    folder = tempfile.mkdtemp(prefix=".phalanx-record-")
+    try:
+        yield folder
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _finish_run(args, scenario, result, out) -> None:
+    from ..metrics import compute_metrics, format_metrics
+    from ..results import format_summary, summary_rows
+    from ..rundir import write_run
+
     rows = summary_rows(result) if len(result.t) else None
     metrics = compute_metrics(result, settle_band=args.settle_band,
                               robot_radius=args.robot_radius) if len(result.t) > 1 else None
@@ -115,7 +146,6 @@ def cmd_run(args) -> int:
             print()
             print(format_metrics(metrics))
         print(f"wrote {out}")
-    return 0
 
 
 def _exports(result, mcap: bool, fmt: str):
