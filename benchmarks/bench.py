@@ -28,8 +28,8 @@ What it measures, all in the same run:
 * with ``--memory``: peak resident memory (``ru_maxrss``) of 1e5 robots x 1e4 steps, each
   case in its own subprocess: record="none", and record="every" streamed to disk
   (``record_dir``) with a coarse record_dt.
-* with ``--profile``: the numba kernel's per-robot-step time split (libm calls, variants of
-  the kernel with parts removed), to show what dominates.
+* with ``--profile``: the cost of the libm calls in numba and the shipped serial and parallel
+  kernels per robot-step, with the cores they keep busy, to show what dominates.
 """
 
 from __future__ import annotations
@@ -337,7 +337,7 @@ def bench_memory() -> dict:
 # -- profile of the numba kernel ---------------------------------------------------------
 
 def bench_profile() -> dict:
-    """Cost of the libm calls, and of kernel variants with parts removed (1e5 robots)."""
+    """Cost of the libm calls, and of the shipped serial and parallel kernels (1e5 robots)."""
     import numba
 
     from phalanx.engines import numba as nbe
@@ -406,11 +406,6 @@ def bench_profile() -> dict:
         return run(kernel, final=True)
 
     variants = [("shipped _serial", nbe._serial), ("shipped _parallel", nbe._parallel)]
-    for flags in ({}, {"hoist": True}, {"hoist": True, "reuse": True},
-                  {"hoist": True, "reuse": True, "wrap": True}):
-        name = "variant: " + (" + ".join(flags) or "as shipped")
-        variants.append((name + ", serial", _variant(parallel=False, **flags)))
-        variants.append((name + ", parallel", _variant(parallel=True, **flags)))
     for _, kern in variants:
         run(kern)  # compile
     times = {name: [] for name, _ in variants}
@@ -462,93 +457,6 @@ def numpy_split(n: int = 100_000, steps: int = 60) -> dict:
         flush=True)
     return split
 
-
-def _variant(parallel=False, hoist=False, reuse=False, wrap=False):
-    """The shipped kernel (constant offsets, no recording) with proposed changes:
-
-    hoist: cos/sin of the leader's heading once per step, not per robot;
-    reuse: the virtual robot's heading offset, v_f and omega_f computed again only when the
-        leader's (v, omega, vdot, omegadot) changed since the last step (constant offsets);
-    wrap: the heading error wrapped with the float modulo only when outside (-pi, pi]."""
-    import numba
-
-    from phalanx.virtual import SPEED_EPS
-
-    pi, two_pi = math.pi, 2.0 * math.pi
-
-    def kernel(lead, off, varying, dts, recrow, kx, ky, kth, vmax, wmax, sat,
-               x, y, th, phi, out):
-        m = x.shape[0]
-        n_steps = dts.shape[0]
-        cs = np.empty((2, n_steps))
-        for k in range(n_steps):
-            cs[0, k], cs[1, k] = math.cos(lead[2, k]), math.sin(lead[2, k])
-        for i in numba.prange(m):
-            xi, yi, ti, ph = x[i], y[i], th[i], phi[i]
-            lx, ly = off[0, 0, i], off[1, 0, i]
-            lxd, lyd, lxdd, lydd = off[2, 0, i], off[3, 0, i], off[4, 0, i], off[5, 0, i]
-            pv = pw = pvd = pwd = math.nan
-            vf = wf = 0.0
-            for k in range(n_steps):
-                xl, yl, tl = lead[0, k], lead[1, k], lead[2, k]
-                vl, wl, vdl, wdl = lead[3, k], lead[4, k], lead[5, k], lead[6, k]
-                if hoist:
-                    c, s = cs[0, k], cs[1, k]
-                else:
-                    c, s = math.cos(tl), math.sin(tl)
-                xf = xl + c * lx - s * ly
-                yf = yl + s * lx + c * ly
-                if not (reuse and vl == pv and wl == pw and vdl == pvd and wdl == pwd):
-                    qx = vl - wl * ly + lxd
-                    qy = wl * lx + lyd
-                    qxd = vdl - wdl * ly - wl * lyd + lxdd
-                    qyd = wdl * lx + wl * lxd + lydd
-                    speed2 = qx * qx + qy * qy
-                    speed = math.sqrt(speed2)
-                    if speed > SPEED_EPS:
-                        sign = 1.0 if qx >= 0.0 else -1.0
-                        ph = math.atan2(sign * qy, sign * qx)
-                        vf = sign * speed
-                        wf = wl + (qx * qyd - qy * qxd) / speed2
-                    else:
-                        vf = 0.0
-                        wf = wl
-                    pv, pw, pvd, pwd = vl, wl, vdl, wdl
-                tf = tl + ph
-                dx, dy = xf - xi, yf - yi
-                ct, st = math.cos(ti), math.sin(ti)
-                ex = ct * dx + st * dy
-                ey = -st * dx + ct * dy
-                a = tf - ti
-                if wrap and -pi < a <= pi:
-                    eth = a
-                else:
-                    eth = pi - ((pi - a) % two_pi)
-                    if eth <= -pi:
-                        eth += two_pi
-                v = kx[i] * ex + vf * math.cos(eth)
-                w = wf + vf * ky[i] * ey + kth[i] * ky[i] * math.sin(eth)
-                if sat:
-                    rv = abs(v) / vmax[i]
-                    rw = abs(w) / wmax[i]
-                    delta = max(max(rv, rw), 1.0)
-                    v = math.copysign(vmax[i], v) if rv >= delta else v / delta
-                    w = math.copysign(wmax[i], w) if rw >= delta else w / delta
-                dt = dts[k]
-                half = 0.5 * w * dt
-                u = half / pi
-                yv = pi * (u if u != 0.0 else 1.0e-20)
-                chord = v * dt * (math.sin(yv) / yv)
-                mid = ti + half
-                xi = xi + chord * math.cos(mid)
-                yi = yi + chord * math.sin(mid)
-                ti = ti + 2.0 * half
-            x[i], y[i], th[i], phi[i] = xi, yi, ti, ph
-
-    return numba.njit(nogil=True, parallel=parallel)(kernel)
-
-
-# -- report ------------------------------------------------------------------------------
 
 def machine() -> dict:
     info = {"python": platform.python_version(), "numpy": np.__version__,
