@@ -80,7 +80,10 @@ def _robot(i, lead, trig, off, varying, dts, recrow, kx, ky, kth, vmax, wmax, sa
         ct, st = math.cos(ti), math.sin(ti)
         ex = ct * dx + st * dy
         ey = -st * dx + ct * dy
-        eth = _PI - ((_PI - (tf - ti)) % _TWO_PI)
+        a = _PI - (tf - ti)
+        if not 0.0 <= a < _TWO_PI:  # else a % 2 pi is a itself, exactly (fmod is exact)
+            a = a % _TWO_PI
+        eth = _PI - a
         if eth <= -_PI:
             eth += _TWO_PI
         # eqs. (11), (15), then (3)
