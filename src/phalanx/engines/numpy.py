@@ -6,7 +6,10 @@ import numpy as np
 
 from ..control import lyapunov, tracking_error
 from ..kinematics import unicycle_step
+from ..offsets import ConstantOffsets
+from ..references import LeaderState
 from ..simulation.loop import closed_loop, leader_at
+from ..virtual import VirtualRobots
 
 __all__ = ["run_zoh", "chunk_steps"]
 
@@ -26,6 +29,49 @@ def fields_of(x, y, th, vr, err, v, w, k_y) -> dict:
             "V": lyapunov(err.e_x, err.e_y, err.e_theta, k_y)}
 
 
+class _SteadyVirtual:
+    """The virtual robots of a chunk, reusing the heading offset, v_f and omega_f while the
+    leader's (v, omega, vdot, omegadot) stay the same and the offsets are constant.
+
+    Those quantities depend only on the leader's velocities and the offsets, so while they
+    repeat (a segment, a circle) the atan2, sqrt and division of eqs. (6)-(8) need not run
+    again: the cached values are the ones :meth:`LoopParams.virtual` computed for them, and
+    only the positions and headings are evaluated per step, with the same formulas.  Any
+    chunk that does not qualify (changing velocities, a robot at rest, changing offsets)
+    goes through ``LoopParams.virtual`` as a whole."""
+
+    def __init__(self, p):
+        self.p = p
+        self.constant = isinstance(p.offsets, ConstantOffsets)
+        self.key = None
+        self.rates = None
+
+    def __call__(self, lead, tt, phi):
+        p = self.p
+        rows = np.stack([np.asarray(a, dtype=float).reshape(len(tt), -1)[:, 0]
+                         for a in (lead.v, lead.omega, lead.v_dot, lead.omega_dot)], -1)
+        if not self.constant or np.any(rows != rows[:1]):
+            return p.virtual(lead, tt, phi, time_axis=0)
+        key = tuple(rows[0])
+        if key != self.key:
+            first = LeaderState(*(np.asarray(a)[:1] for a in lead))
+            one = p.virtual(first, tt[:1], phi, time_axis=0)
+            if not np.all(one.moving):  # heading held or a limit: not a function of the key
+                self.key = None
+                return p.virtual(lead, tt, phi, time_axis=0)
+            self.key, self.rates = key, (one.phi[0], one.v_f[0], one.omega_f[0])
+        ph, v_f, omega_f = self.rates
+        off = p.offsets.evaluate(tt)
+        c, s = np.cos(lead.theta), np.sin(lead.theta)
+        x = lead.x + c * off.l_x - s * off.l_y
+        y = lead.y + s * off.l_x + c * off.l_y
+        shape = np.broadcast_shapes(x.shape, np.shape(ph))
+        full = (len(tt),) + shape[1:]
+        return VirtualRobots(x, y, lead.theta + ph, np.broadcast_to(v_f, full),
+                             np.broadcast_to(omega_f, full), np.broadcast_to(ph, full),
+                             np.ones(full, dtype=bool))
+
+
 def run_zoh(reference, p, t, rec, pose, t_end, recorder, bar):
     """Zero-order-hold closed loop on the grid t; returns the final pose and phi.
 
@@ -37,10 +83,11 @@ def run_zoh(reference, p, t, rec, pose, t_end, recorder, bar):
     phi = np.zeros(shape)
     tail = (1,) * len(shape)
     chunk = chunk_steps(int(np.prod(shape)))
+    virtual = _SteadyVirtual(p)
     for k0 in range(0, len(t), chunk):
         tc = t[k0:k0 + chunk]
         tt = tc.reshape((-1,) + tail)
-        vrs = p.virtual(leader_at(reference, tt, t_end), tt, phi, time_axis=0)
+        vrs = virtual(leader_at(reference, tt, t_end), tt, phi)
         phi = vrs.phi[-1]
         rc = rec[k0:k0 + chunk]
         n_rec = int(rc.sum())
