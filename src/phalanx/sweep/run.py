@@ -1,0 +1,198 @@
+"""Running a sweep: tasks, local or Dask execution, resuming (see :mod:`phalanx.sweep`)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from .output import _write_summary
+from .plan import Sweep, metric_names, scattered_starts
+
+__all__ = ["SweepOutcome", "run_sweep", "run_task"]
+
+
+def _number(value):
+    if value is None:
+        return None
+    value = float(value)
+    return None if math.isnan(value) else value
+
+
+def run_task(task: dict) -> list[dict]:
+    """Run one task (a grid point's block of seeds) and return one row per run."""
+    from ..metrics import compute_metrics
+    from ..simulation import simulate_batch
+
+    scenario = task["scenario"]
+    starts = scattered_starts(scenario, task["seeds"], task["scatter"], task["base_seed"])
+    result = simulate_batch(scenario, starts=starts, engine=task["engine"])
+    rows = []
+    for b, (seed, run) in enumerate(zip(task["seeds"], task["ids"], strict=True)):
+        one = replace(result, data={f: np.asarray(v[:, b]) for f, v in result.data.items()},
+                      final={k: np.asarray(v[b]) for k, v in result.final.items()})
+        formation = compute_metrics(one)["formation"]
+        rows.append({"run": run, "point": task["point"], **task["values"], "seed": seed,
+                     "engine": result.engine,
+                     **{k: _number(formation.get(k)) for k in metric_names()}})
+    return rows
+
+
+# -- execution ---------------------------------------------------------------------------
+
+def _worker_init():  # pragma: no cover - runs in the worker processes
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # one process per core already
+
+
+def _execute(tasks, scheduler, workers):
+    """Yield the rows of each task as it finishes."""
+    if scheduler is not None:
+        yield from _execute_dask(tasks, scheduler)
+        return
+    if workers == 1 or len(tasks) == 1:
+        for task in tasks:
+            yield run_task(task)
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)),
+                               mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_worker_init)
+    try:
+        futures = [pool.submit(run_task, t) for t in tasks]
+        for fut in as_completed(futures):
+            yield fut.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _check_scheduler(address: str) -> str:
+    if not re.fullmatch(r"tcp://[^\s:/]+:\d{1,5}", str(address)):
+        raise ValueError(f"--scheduler: expected tcp://HOST:PORT, got {address!r}")
+    return address
+
+
+def _execute_dask(tasks, address):
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise ValueError("--scheduler: needs dask.distributed; install it with "
+                         "pip install 'phalanx[cluster]'") from None
+    try:
+        client = Client(_check_scheduler(address), timeout="10s")
+    except OSError as err:
+        raise OSError(f"--scheduler: cannot reach {address}: {err}") from None
+    try:
+        futures = [client.submit(run_task, t, pure=False) for t in tasks]
+        for fut in as_completed(futures):
+            yield fut.result()
+    finally:
+        client.close()
+
+
+# -- the folder ----------------------------------------------------------------------------
+
+def _write_json(path: Path, data) -> None:
+    """Write a small JSON file atomically (temporary file, then rename)."""
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _finished(runs_dir: Path, wanted: set) -> dict:
+    rows = {}
+    for path in runs_dir.glob("p*-s*.json"):
+        if path.stem not in wanted:
+            continue
+        try:
+            row = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue  # unreadable: run it again
+        if isinstance(row, dict) and row.get("run") == path.stem:
+            rows[path.stem] = row
+    return rows
+
+
+def _open_folder(sweep: Sweep, out: Path) -> Path:
+    manifest = out / "sweep.json"
+    ident = sweep.identity()
+    if manifest.is_file():
+        try:
+            old = json.loads(manifest.read_text(encoding="utf-8"))["identity"]
+        except (OSError, ValueError, KeyError, TypeError):
+            raise ValueError(f"--out: {manifest} is unreadable; remove the folder or choose "
+                             "another --out") from None
+        diff = sorted(k for k in set(ident) | set(old) if ident.get(k) != old.get(k))
+        if diff:
+            raise ValueError(f"--out: {out} holds a different sweep (differs in "
+                             f"{', '.join(diff)}); choose another --out or remove it")
+    elif out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise ValueError(f"--out: {out} exists and is not a sweep folder (no sweep.json)")
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    _write_json(manifest, {"identity": ident, "seeds": sweep.seeds,
+                           "runs": sweep.n_runs, "points": len(sweep.points)})
+    return out / "runs"
+
+
+@dataclass(frozen=True)
+class SweepOutcome:
+    """What :func:`run_sweep` did: the table's rows, how many runs it ran and skipped, and
+    the files it wrote."""
+
+    rows: list
+    ran: int
+    skipped: int
+    files: dict
+    parquet_note: str | None = None
+
+
+def run_sweep(sweep: Sweep, out, *, scheduler: str | None = None, workers: int | None = None,
+              metric: str = "position_error_rms", progress: bool | None = None) -> SweepOutcome:
+    """Run the sweep into folder ``out`` (resuming it) and write its summary.
+
+    scheduler : ``tcp://HOST:PORT`` of a Dask scheduler; None runs locally.
+    workers : local worker processes (default: all cores); 1 runs in this process.
+    metric : the metric of the figure and of points.csv (one of :func:`metric_names`).
+    progress : a tqdm bar of the runs on stderr; None shows it only on a terminal.
+    """
+    from tqdm.auto import tqdm
+
+    if metric not in metric_names():
+        raise ValueError(f"--metric: unknown metric {metric!r}; choose one of "
+                         f"{', '.join(metric_names())}")
+    if scheduler is not None:
+        _check_scheduler(scheduler)
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"--workers: expected an integer >= 1, got {workers!r}")
+    out = Path(out)
+    runs_dir = _open_folder(sweep, out)
+    ids = sweep.run_ids()
+    done = _finished(runs_dir, set(ids))
+    skipped = len(done)
+    tasks = [sweep.task(p, seeds) for p, seeds in sweep.blocks()
+             if any(sweep.run_id(p, s) not in done for s in seeds)]
+    bar = tqdm(total=len(ids), initial=skipped, unit="run", desc=f"sweep {sweep.scenario.name}",
+               disable=(None if progress is None else not progress))
+    ran = 0
+    with bar:
+        for rows in _execute(tasks, scheduler, workers):
+            for row in rows:
+                if row["run"] not in done:
+                    _write_json(runs_dir / f"{row['run']}.json", row)
+                    done[row["run"]] = row
+                    ran += 1
+                    bar.update(1)
+    rows = [done[i] for i in ids]
+    files, note = _write_summary(sweep, out, rows, metric)
+    return SweepOutcome(rows=rows, ran=ran, skipped=skipped, files=files, parquet_note=note)
+
+
+# -- table and figure ------------------------------------------------------------------------
