@@ -73,6 +73,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..kinematics import wrap_angle
 from .diffdrive import PRESETS, DiffDrive, saturate_wheels, wheel_speeds
+from .mjcf import mjcf_text
 from .unicycle import Unicycle
 
 __all__ = ["MujocoDiffDrive", "MujocoHandle", "MujocoSim", "import_mujoco"]
@@ -148,10 +149,6 @@ def _number(obj, name: str) -> float:
         return float(value)
     except (TypeError, ValueError):
         raise ParameterError(f"must be a number, got {value!r}", name) from None
-
-
-def _fmt(*values) -> str:
-    return " ".join(f"{float(v):.17g}" for v in values)
 
 
 @dataclass(frozen=True)
@@ -261,77 +258,9 @@ class MujocoDiffDrive:
         r = self.wheel_radius
         return 0.5 * r * (w_right + w_left), r * (w_right - w_left) / self.axle_length
 
-    def _robot_xml(self, i: int, x: float, y: float, theta: float) -> str:
-        r, s, c = self.wheel_radius, self.chassis_size, self.chassis_offset
-        height = s - self.ground_clearance
-        chassis_z = self.ground_clearance + 0.5 * height - r  # relative to the axle
-        rc = self.caster_radius
-        x_caster = -(c + 0.5 * s) + rc  # touching the ground, under the rear face
-        x_skid = 0.5 * s - c - rc  # under the front face, skid_gap above the ground
-        m12 = self.chassis_mass / 12.0  # uniform box's inertia, about the centre of mass
-        inertia = (m12 * (s * s + height * height), m12 * (s * s + height * height),
-                   m12 * 2.0 * s * s)
-        chassis_type = 2 if self.collide_robots else 0
-        chassis_aff = 3 if self.collide_robots else 1
-        yw, mw, hw = 0.5 * self.axle_length, self.wheel_mass, 0.5 * self.wheel_width
-        # A wheel: a cylinder's inertia, a sphere's single contact point (a cylinder's two
-        # rim contacts scrub when the robot turns), a non-colliding cylinder to look at.
-        i_across = mw * (3.0 * r * r + 4.0 * hw * hw) / 12.0  # thin cylinder along y
-        wheel = (f'<inertial pos="0 0 0" mass="{_fmt(mw)}" '
-                 f'diaginertia="{_fmt(i_across, 0.5 * mw * r * r, i_across)}"/>'
-                 f'<geom type="sphere" size="{_fmt(r)}" mass="0" contype="0" conaffinity="1" '
-                 f'friction="{_fmt(self.friction, 0.005, 0.0001)}"/>'
-                 f'<geom type="cylinder" size="{_fmt(r, hw)}" zaxis="0 1 0" mass="0" '
-                 f'contype="0" conaffinity="0" group="1"/>')
-        frictionless = 'contype="0" conaffinity="1" condim="1" priority="1" mass="0"'
-        return (
-            f'<body name="robot{i}" pos="{_fmt(x, y, r)}" '
-            f'quat="{_fmt(math.cos(0.5 * theta), 0, 0, math.sin(0.5 * theta))}">'
-            f'<freejoint name="root{i}"/>'
-            f'<inertial pos="{_fmt(-c, 0, self.com_height - r)}" '
-            f'mass="{_fmt(self.chassis_mass)}" diaginertia="{_fmt(*inertia)}"/>'
-            f'<geom name="chassis{i}" type="box" '
-            f'size="{_fmt(0.5 * s, 0.5 * s, 0.5 * height)}" pos="{_fmt(-c, 0, chassis_z)}" '
-            f'mass="0" contype="{chassis_type}" conaffinity="{chassis_aff}"/>'
-            f'<geom name="caster{i}" type="sphere" size="{_fmt(rc)}" '
-            f'pos="{_fmt(x_caster, 0, rc - r)}" {frictionless}/>'
-            f'<geom name="skid{i}" type="sphere" size="{_fmt(rc)}" '
-            f'pos="{_fmt(x_skid, 0, rc + self.skid_gap - r)}" {frictionless}/>'
-            f'<body name="wheel_right{i}" pos="{_fmt(0, -yw, 0)}">'
-            f'<joint name="right{i}" type="hinge" axis="0 1 0"/>{wheel}</body>'
-            f'<body name="wheel_left{i}" pos="{_fmt(0, yw, 0)}">'
-            f'<joint name="left{i}" type="hinge" axis="0 1 0"/>{wheel}</body>'
-            f'</body>')
-
-    def _actuator_xml(self, i: int) -> str:
-        limit = ""
-        if math.isfinite(self.torque_max):
-            limit = (f' forcelimited="true" '
-                     f'forcerange="{_fmt(-self.torque_max, self.torque_max)}"')
-        ctrl = ""
-        if math.isfinite(self.wheel_speed_max):
-            ctrl = (f' ctrllimited="true" '
-                    f'ctrlrange="{_fmt(-self.wheel_speed_max, self.wheel_speed_max)}"')
-        return "".join(f'<velocity name="{side}{i}" joint="{side}{i}" kv="{_fmt(self.kv)}"'
-                       f'{ctrl}{limit}/>' for side in ("right", "left"))
-
     def mjcf(self, x, y, theta) -> str:
         """The MJCF (MuJoCo XML) of robots at the poses (x, y, theta), flat arrays."""
-        x, y, theta = (np.ravel(a) for a in (x, y, theta))
-        robots = "".join(self._robot_xml(i, *p) for i, p in enumerate(zip(x, y, theta,
-                                                                           strict=True)))
-        actuators = "".join(self._actuator_xml(i) for i in range(len(x)))
-        return (
-            '<mujoco model="phalanx">'
-            '<compiler angle="radian" autolimits="true"/>'
-            f'<option timestep="{_fmt(self.timestep)}" integrator="implicitfast"/>'
-            f'<default><geom solref="{_fmt(self.contact_timeconst, 1)}"/></default>'
-            '<worldbody>'
-            f'<geom name="ground" type="plane" size="0 0 1" contype="1" conaffinity="0" '
-            f'friction="{_fmt(self.friction, 0.005, 0.0001)}"/>'
-            f'{robots}</worldbody>'
-            f'<actuator>{actuators}</actuator>'
-            '</mujoco>')
+        return mjcf_text(self, x, y, theta)
 
     # -- the model interface ----------------------------------------------------------------
 
