@@ -10,10 +10,12 @@ __all__ = ["mjcf_text", "robot_xml", "actuator_xml"]
 
 
 def _fmt(*values) -> str:
+    """Numbers as MJCF text, exactly (17 significant digits)."""
     return " ".join(f"{float(v):.17g}" for v in values)
 
 
 def robot_xml(m, i: int, x: float, y: float, theta: float) -> str:
+    """The body of robot i at (x, y, theta): chassis, two wheels, caster and skid."""
     r, s, c = m.wheel_radius, m.chassis_size, m.chassis_offset
     height = s - m.ground_clearance
     chassis_z = m.ground_clearance + 0.5 * height - r  # relative to the axle
@@ -56,6 +58,7 @@ def robot_xml(m, i: int, x: float, y: float, theta: float) -> str:
         f'</body>')
 
 def actuator_xml(m, i: int) -> str:
+    """The two wheel velocity actuators of robot i, with their speed and torque limits."""
     limit = ""
     if math.isfinite(m.torque_max):
         limit = (f' forcelimited="true" '
