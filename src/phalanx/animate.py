@@ -15,11 +15,11 @@ that.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from .rundir import atomic_file
 
 __all__ = ["animate", "frame_times", "interpolate", "triangles", "FORMATS", "INSTALL_HINT"]
 
@@ -202,43 +202,32 @@ def animate(result, out, *, fps: float = 30.0, speed: float = 1.0, trail: float 
     t = np.asarray(result.t, dtype=float)
     times = frame_times(float(t[0]), float(t[-1]), fps, speed)
     scene = _Scene(result, times, trail, int(dpi), speed)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.stem}.", suffix=suffix, dir=out.parent)
-    os.close(fd)
     bar = tqdm(total=len(times), disable=(None if progress is None else not progress),
                unit="frame", desc=f"animate {out.name}", leave=False)
-    try:
-        with bar:
-            if suffix == ".mp4":
-                writer = imageio_ffmpeg.write_frames(
-                    tmp, (scene.width, scene.height), fps=fps, codec="libx264",
-                    pix_fmt_in="rgb24", pix_fmt_out="yuv420p", quality=7,
-                    macro_block_size=16, ffmpeg_log_level="error")
-                writer.send(None)
-                try:
-                    for tf in times:
-                        writer.send(scene.draw(float(tf)))
-                        bar.update(1)
-                finally:
-                    writer.close()
-            else:
-                from PIL import Image
-
-                frames = []
+    with atomic_file(out, suffix=suffix) as tmp, bar:
+        if suffix == ".mp4":
+            writer = imageio_ffmpeg.write_frames(
+                str(tmp), (scene.width, scene.height), fps=fps, codec="libx264",
+                pix_fmt_in="rgb24", pix_fmt_out="yuv420p", quality=7,
+                macro_block_size=16, ffmpeg_log_level="error")
+            writer.send(None)
+            try:
                 for tf in times:
-                    rgb = scene.draw(float(tf))
-                    frames.append(Image.fromarray(rgb).quantize(
-                        colors=255, method=Image.Quantize.FASTOCTREE))
+                    writer.send(scene.draw(float(tf)))
                     bar.update(1)
-                frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
-                               duration=max(10, int(round(1000.0 / fps / 10.0)) * 10),
-                               loop=0)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+            finally:
+                writer.close()
+        else:
+            from PIL import Image
+
+            frames = []
+            for tf in times:
+                rgb = scene.draw(float(tf))
+                frames.append(Image.fromarray(rgb).quantize(
+                    colors=255, method=Image.Quantize.FASTOCTREE))
+                bar.update(1)
+            frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
+                           duration=max(10, int(round(1000.0 / fps / 10.0)) * 10),
+                           loop=0)
     return {"frames": len(times), "fps": fps, "speed": speed, "width": scene.width,
             "height": scene.height, "path": str(out)}

@@ -13,9 +13,10 @@ that module is installed, else the run summary.  Every argument may be a run fol
 from __future__ import annotations
 
 import os
-import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from .rundir import atomic_file
 
 __all__ = ["Run", "load_runs", "compare_runs", "figure_compare", "save_compare_figure",
            "MAX_PATH_ROBOTS"]
@@ -251,12 +252,7 @@ def save_compare_figure(dirs, out=".", stem: str = "compare_paths", dpi: int = 1
     written = []
     for ext in ("png", "svg"):
         final = out / f"{stem}.{ext}"
-        tmp = out / f".{stem}.{uuid.uuid4().hex[:8]}.{ext}.tmp"
-        try:
+        with atomic_file(final) as tmp:
             fig.savefig(tmp, format=ext, dpi=dpi)
-            os.replace(tmp, final)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
         written.append(final)
     return written

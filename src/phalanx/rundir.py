@@ -26,7 +26,35 @@ from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
-__all__ = ["atomic_directory", "write_run", "load_run"]
+__all__ = ["atomic_directory", "atomic_file", "write_run", "load_run"]
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+@contextmanager
+def atomic_file(path, suffix: str = ".tmp"):
+    """Yield a temporary file's path next to ``path``; on success rename it to ``path``.
+
+    The block writes the temporary file (``suffix`` lets writers that go by the extension
+    recognise it); it then gets a plain file's mode (0666 less the umask) and replaces
+    ``path`` in one rename.  On any error it is removed, so ``path`` is never half-written.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        yield tmp
+        tmp.chmod(0o666 & ~_umask())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 @contextmanager
@@ -44,9 +72,7 @@ def atomic_directory(final):
     created = [p for p in [parent, *parent.parents] if not p.exists()]
     parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.tmp-", dir=parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    tmp.chmod(0o777 & ~umask)  # mkdtemp makes it 0700; a run folder is an ordinary folder
+    tmp.chmod(0o777 & ~_umask())  # mkdtemp makes it 0700; a run folder is an ordinary folder
     try:
         yield tmp
     except BaseException:

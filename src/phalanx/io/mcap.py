@@ -32,14 +32,12 @@ reads the files back).
 from __future__ import annotations
 
 import json
-import os
 import re
-import tempfile
-from pathlib import Path
 
 import numpy as np
 
 from ..ros.msgdefs import definition
+from ..rundir import atomic_file
 
 __all__ = ["write_mcap", "require_mcap", "topic_names", "INSTALL_HINT"]
 
@@ -178,13 +176,6 @@ def _tf(frame, stamp, frames: list[tuple[str, tuple]]) -> np.ndarray:
     return lay.fill(columns, len(sec))
 
 
-def _chmod_default(path) -> None:
-    """Give a mkstemp file (mode 0600) the mode a plain open() would: 0666 less the umask."""
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(path, 0o666 & ~mask)
-
-
 _NOT_TOKEN = re.compile(r"[^A-Za-z0-9_]")
 
 
@@ -259,12 +250,9 @@ def write_mcap(result, path, *, frame_id: str = "world", start_ns: int = 0) -> d
         frames.append(("virtual_leader", pose))
     streams.append(("/tf", "tf2_msgs/msg/TFMessage", _tf(frame_id, stamp, frames)))
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     count = 0
-    try:
-        with os.fdopen(fd, "wb") as fh:
+    with atomic_file(path) as tmp:
+        with open(tmp, "wb") as fh:
             writer = Writer(fh, compression=CompressionType.ZSTD)
             writer.start(profile="ros2", library=f"phalanx {__version__}")
             schemas = {}
@@ -293,9 +281,4 @@ def write_mcap(result, path, *, frame_id: str = "world", start_ns: int = 0) -> d
                                        .tobytes(), publish_time=ns, sequence=k)
                 count += len(series)
             writer.finish()
-        _chmod_default(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return {"messages": count, "topics": len(streams), "robots": tokens}

@@ -9,13 +9,12 @@ extra ``[parquet]`` (``pip install 'phalanx[parquet]'``: pyarrow).
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from ..results import FIELDS, Result
+from ..rundir import atomic_file
 
 __all__ = ["write_parquet", "read_parquet", "require_pyarrow", "INSTALL_HINT"]
 
@@ -54,18 +53,8 @@ def write_parquet(result, path, *, compression: str = "zstd") -> Path:
             "mode": result.mode}
     table = pa.table(columns).replace_schema_metadata({"phalanx": json.dumps(meta)})
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
+    with atomic_file(path) as tmp:
         pq.write_table(table, tmp, compression=compression)
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return path
 
 

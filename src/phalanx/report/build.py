@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import base64
 import datetime as _dt
-import os
 import re
-import uuid
 from pathlib import Path
 
+from ..rundir import atomic_file
 from .data import (
     format_value,
     read_run,
@@ -310,13 +309,6 @@ def write_report(run_dir, out=None, *, result=None, label=None) -> Path:
     same = out.parent.resolve() == folder.resolve() if folder.is_dir() else False
     text = render_report(folder, result=result, exclude=(out.name,) if same else (),
                          label=label)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
-        with open(tmp, "x", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        os.replace(tmp, out)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_file(out) as tmp:
+        tmp.write_text(text, encoding="utf-8", newline="\n")
     return out

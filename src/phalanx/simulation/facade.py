@@ -128,6 +128,18 @@ def _batched(name: str, value, n: int, b: int | None):
     return np.broadcast_to(arr, (arr.shape[0], n))
 
 
+def _per_variant(name: str, value, tail: tuple, what: str, sizes: set):
+    """``value`` as a finite array shaped (B, *tail), B added to ``sizes``; None stays None."""
+    if value is None:
+        return None
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim != 1 + len(tail) or arr.shape[1:] != tail or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: expected finite {what} shaped (B, {', '.join(map(str, tail))})"
+                         f", got {arr.shape}")
+    sizes.add(arr.shape[0])
+    return arr
+
+
 def simulate_batch(scenario, *, starts=None, gains=None, limits=None, offsets=None,
                    mode: str | None = None, engine: str = "auto", record: str = "every",
                    record_dir=None, progress: bool | None = False) -> Result:
@@ -146,18 +158,8 @@ def simulate_batch(scenario, *, starts=None, gains=None, limits=None, offsets=No
     """
     n = scenario.n_robots
     sizes = set()
-    if starts is not None:
-        starts = np.asarray(starts, dtype=float)
-        if starts.ndim != 3 or starts.shape[1:] != (n, 3) or not np.all(np.isfinite(starts)):
-            raise ValueError(f"starts: expected finite poses shaped (B, {n}, 3), got "
-                             f"{starts.shape}")
-        sizes.add(starts.shape[0])
-    if offsets is not None:
-        offsets = np.asarray(offsets, dtype=float)
-        if offsets.ndim != 3 or offsets.shape[1:] != (n, 2) or not np.all(np.isfinite(offsets)):
-            raise ValueError(f"offsets: expected finite offsets shaped (B, {n}, 2), got "
-                             f"{offsets.shape}")
-        sizes.add(offsets.shape[0])
+    starts = _per_variant("starts", starts, (n, 3), "poses", sizes)
+    offsets = _per_variant("offsets", offsets, (n, 2), "offsets", sizes)
     for table, keys in ((gains or {}, ("k_x", "k_y", "k_theta")),
                         (limits or {}, ("v_max", "omega_max"))):
         for key in table:

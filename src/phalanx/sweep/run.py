@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..rundir import atomic_file
 from .output import _write_summary
 from .plan import Sweep, metric_names, scattered_starts
 
@@ -100,9 +101,8 @@ def _execute_dask(tasks, address):
 
 def _write_json(path: Path, data) -> None:
     """Write a small JSON file atomically (temporary file, then rename)."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    with atomic_file(path) as tmp:
+        tmp.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
 
 
 def _finished(runs_dir: Path, wanted: set) -> dict:
