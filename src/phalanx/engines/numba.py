@@ -2,10 +2,11 @@
 
 Per chunk of steps, the virtual leader's samples (and, for changing offsets, the offsets and
 their rates) are evaluated with numpy; then one kernel runs, for every robot in parallel and
-every step of the chunk in turn: the virtual robot (eqs. 4-8, with the held heading offset),
-the tracking error (9), the law (11), (15), the saturation (3), the recording and the exact
-step of eq. (1).  The formulas are those of the numpy functions, in the same order, so the two
-engines agree to rounding (tested to 1e-12).  Compiled on first use and cached on disk.
+every step of the chunk in turn: the virtual robot (eqs. 4-8, with the carried heading offset
+and the direction rule of virtual_robots), the tracking error (9), the law (11), (15), the
+saturation (3), the recording and the exact step of eq. (1).  The formulas are those of the
+numpy functions, in the same order, so the two engines agree to rounding (tested to 1e-12).
+Compiled on first use and cached on disk.
 """
 
 from __future__ import annotations
@@ -14,9 +15,9 @@ import math
 
 import numpy as np
 
+from ..feedback import direction_resets, leader_at
 from ..offsets import ConstantOffsets
 from ..results import FIELDS
-from ..simulation.loop import leader_at
 from ..virtual import SPEED_EPS
 
 __all__ = ["run_zoh"]
@@ -32,16 +33,19 @@ _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 
 
-def _robot(i, lead, trig, off, varying, dts, recrow, kx, ky, kth, vmax, wmax, sat,
-           x, y, th, phi, out):
+def _robot(i, lead, trig, off, varying, dts, recrow, rrow, rtab, kx, ky, kth, vmax, wmax,
+           sat, x, y, th, phi, out):
     """Advance robot i over one chunk.  lead: (7, K) leader samples; trig: (2, K) cos and sin
     of the leader's heading; off: (6, K or 1, M) offsets and rates; dts: (K,) step lengths
-    (0: no step); recrow: (K,) output row or -1; per-robot (M,) arrays; out: (14, R, M).
+    (0: no step); recrow: (K,) output row or -1; rrow: (K,) row of rtab ((R, M) bools: where
+    the direction is chosen afresh) or -1 (no reset); per-robot (M,) arrays; out: (14, R, M).
 
     The same formulas as the numpy engine, in the same order, so that the two agree to the
     last bit wherever libm and numpy round sin and cos alike (tested to 1e-12).  The virtual
     robot's heading offset, v_f and omega_f are recomputed only when the leader's (v, omega,
-    rates) or the offsets change, which gives the same values without the atan2 and sqrt."""
+    rates) or the offsets change or the direction is chosen afresh, which gives the same
+    values without the atan2 and sqrt (the heading rule of virtual_robots keeps them while
+    the velocities repeat)."""
     xi, yi, ti, ph = x[i], y[i], th[i], phi[i]
     vf = wf = 0.0
     prev = (math.nan, math.nan, math.nan, math.nan)
@@ -55,7 +59,8 @@ def _robot(i, lead, trig, off, varying, dts, recrow, kx, ky, kth, vmax, wmax, sa
         c, s = trig[0, k], trig[1, k]
         xf = xl + c * lx - s * ly
         yf = yl + s * lx + c * ly
-        if varying or (vl, wl, vdl, wdl) != prev:
+        rst = rrow[k] >= 0 and rtab[rrow[k], i]
+        if varying or rst or (vl, wl, vdl, wdl) != prev:
             prev = (vl, wl, vdl, wdl)
             qx = vl - wl * ly + lxd
             qy = wl * lx + lyd
@@ -63,17 +68,28 @@ def _robot(i, lead, trig, off, varying, dts, recrow, kx, ky, kth, vmax, wmax, sa
             qyd = wdl * lx + wl * lxd + lydd
             speed2 = qx * qx + qy * qy
             speed = math.sqrt(speed2)
-            if speed > SPEED_EPS:
-                sign = 1.0 if qx >= 0.0 else -1.0
-                ph = math.atan2(sign * qy, sign * qx)
+            moving = speed > SPEED_EPS
+            dx, dy = (qx, qy) if moving else (qxd, qyd)
+            sign = 1.0
+            if moving or math.hypot(qxd, qyd) > SPEED_EPS:
+                # eq. (8) with the direction rule of virtual_robots: afresh the leader's way,
+                # else the one that keeps the heading within 90 degrees of the last one
+                dot = 0.0 if rst else dx * math.cos(ph) + dy * math.sin(ph)
+                if dot > 0.0:
+                    sign = 1.0
+                elif dot < 0.0:
+                    sign = -1.0
+                else:
+                    sign = 1.0 if dx >= 0.0 else -1.0
+                raw = math.atan2(sign * dy, sign * dx)
+                turns = round((ph - raw) / _TWO_PI)
+                ph = raw if turns == 0.0 else raw + turns * _TWO_PI
+            if moving:
                 vf = sign * speed
                 wf = wl + (qx * qyd - qy * qxd) / speed2
             else:
                 vf = 0.0
                 wf = wl
-                if math.hypot(qxd, qyd) > SPEED_EPS:
-                    sd = 1.0 if qxd >= 0.0 else -1.0
-                    ph = math.atan2(sd * qyd, sd * qxd)
         tf = tl + ph
         # eq. (9): tracking error, e_theta wrapped to (-pi, pi] as numpy's wrap_angle does
         dx, dy = xf - xi, yf - yi
@@ -121,19 +137,19 @@ _robot_jit = numba.njit(inline="always", cache=True, nogil=True)(_robot)
 
 
 @numba.njit(cache=True, nogil=True)
-def _serial(lead, trig, off, varying, dts, recrow, kx, ky, kth, vmax, wmax, sat,
+def _serial(lead, trig, off, varying, dts, recrow, rrow, rtab, kx, ky, kth, vmax, wmax, sat,
             x, y, th, phi, out):
     for i in range(x.shape[0]):
-        _robot_jit(i, lead, trig, off, varying, dts, recrow, kx, ky, kth, vmax, wmax, sat,
-                   x, y, th, phi, out)
+        _robot_jit(i, lead, trig, off, varying, dts, recrow, rrow, rtab, kx, ky, kth, vmax,
+                   wmax, sat, x, y, th, phi, out)
 
 
 @numba.njit(cache=True, nogil=True, parallel=True)
-def _parallel(lead, trig, off, varying, dts, recrow, kx, ky, kth, vmax, wmax, sat,
-              x, y, th, phi, out):
+def _parallel(lead, trig, off, varying, dts, recrow, rrow, rtab, kx, ky, kth, vmax, wmax,
+              sat, x, y, th, phi, out):
     for i in numba.prange(x.shape[0]):
-        _robot_jit(i, lead, trig, off, varying, dts, recrow, kx, ky, kth, vmax, wmax, sat,
-                   x, y, th, phi, out)
+        _robot_jit(i, lead, trig, off, varying, dts, recrow, rrow, rtab, kx, ky, kth, vmax,
+                   wmax, sat, x, y, th, phi, out)
 
 
 def _flat(a, shape):
@@ -169,8 +185,17 @@ def run_zoh(reference, p, t, rec, pose, t_end, recorder, bar):
         recrow = np.where(rc, np.cumsum(rc) - 1, -1).astype(np.int64)
         out = np.empty((len(FIELDS), int(rc.sum()), m))
         trig = np.stack([np.cos(lead[2]), np.sin(lead[2])])
-        kernel(lead, trig, off, varying, dt_all[k0:k0 + chunk], recrow, kx, ky, kth, vmax,
-               wmax, sat, x, y, th, phi, out)
+        reset = direction_resets(reference, p, tc, t_end, None if k0 == 0 else t[k0 - 1])
+        if reset is None:
+            rrow, rtab = np.full(len(tc), -1, dtype=np.int64), np.zeros((1, m), dtype=np.bool_)
+        else:
+            flat = reset.reshape(len(tc), m)
+            rows = np.flatnonzero(flat.any(axis=1))
+            rrow = np.full(len(tc), -1, dtype=np.int64)
+            rrow[rows] = np.arange(len(rows))
+            rtab = np.ascontiguousarray(flat[rows])
+        kernel(lead, trig, off, varying, dt_all[k0:k0 + chunk], recrow, rrow, rtab, kx, ky,
+               kth, vmax, wmax, sat, x, y, th, phi, out)
         if out.shape[1]:
             recorder.append({f: out[j].reshape((-1,) + shape) for j, f in enumerate(FIELDS)})
         bar.update(len(tc))

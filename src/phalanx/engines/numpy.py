@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control import lyapunov, tracking_error
+from ..control import tracking_error
+from ..feedback import closed_loop, direction_resets, fields_of, leader_at
 from ..kinematics import unicycle_step
 from ..offsets import ConstantOffsets
 from ..references import LeaderState
-from ..simulation.loop import closed_loop, leader_at
 from ..virtual import VirtualRobots
 
-__all__ = ["run_zoh", "chunk_steps"]
+__all__ = ["run_zoh", "chunk_steps", "fields_of"]
 
 _CHUNK = 1 << 18  # virtual-robot samples (steps x robots) evaluated at once
 
@@ -21,46 +21,37 @@ def chunk_steps(size: int) -> int:
     return max(1, _CHUNK // max(size, 1))
 
 
-def fields_of(x, y, th, vr, err, v, w, k_y) -> dict:
-    """The recorded fields of one or more samples (see :data:`phalanx.results.FIELDS`)."""
-    return {"x": x, "y": y, "theta": th, "x_ref": vr.x, "y_ref": vr.y,
-            "theta_ref": vr.theta, "v": v, "omega": w, "v_ref": vr.v_f,
-            "omega_ref": vr.omega_f, "e_x": err.e_x, "e_y": err.e_y, "e_theta": err.e_theta,
-            "V": lyapunov(err.e_x, err.e_y, err.e_theta, k_y)}
-
-
 class _SteadyVirtual:
     """The virtual robots of a chunk, reusing the heading offset, v_f and omega_f while the
     leader's (v, omega, vdot, omegadot) stay the same and the offsets are constant.
 
-    Those quantities depend only on the leader's velocities and the offsets, so while they
-    repeat (a segment, a circle) the atan2, sqrt and division of eqs. (6)-(8) need not run
-    again: the cached values are the ones :meth:`LoopParams.virtual` computed for them, and
-    only the positions and headings are evaluated per step, with the same formulas.  Any
-    chunk that does not qualify (changing velocities, a robot at rest, changing offsets)
-    goes through ``LoopParams.virtual`` as a whole."""
+    Those quantities depend only on the leader's velocities, the offsets and the heading
+    offset carried in, so while the velocities repeat (a segment, a circle) and no
+    direction is chosen afresh within the chunk, the atan2, sqrt and division of eqs.
+    (6)-(8) need run for the chunk's first instant only: the values are the ones
+    :meth:`LoopParams.virtual` computes for it, and only the positions and headings are
+    evaluated per step, with the same formulas.  Any chunk that does not qualify (changing
+    velocities, a robot at rest, changing offsets, a reset after the first instant) goes
+    through ``LoopParams.virtual`` as a whole."""
 
     def __init__(self, p):
         self.p = p
         self.constant = isinstance(p.offsets, ConstantOffsets)
-        self.key = None
-        self.rates = None
 
-    def __call__(self, lead, tt, phi):
+    def __call__(self, lead, tt, phi, reset):
         p = self.p
         rows = np.stack([np.asarray(a, dtype=float).reshape(len(tt), -1)[:, 0]
                          for a in (lead.v, lead.omega, lead.v_dot, lead.omega_dot)], -1)
-        if not self.constant or np.any(rows != rows[:1]):
-            return p.virtual(lead, tt, phi, time_axis=0)
-        key = tuple(rows[0])
-        if key != self.key:
-            first = LeaderState(*(np.asarray(a)[:1] for a in lead))
-            one = p.virtual(first, tt[:1], phi, time_axis=0)
-            if not np.all(one.moving):  # heading held or a limit: not a function of the key
-                self.key = None
-                return p.virtual(lead, tt, phi, time_axis=0)
-            self.key, self.rates = key, (one.phi[0], one.v_f[0], one.omega_f[0])
-        ph, v_f, omega_f = self.rates
+        reset = False if reset is None else reset
+        if (not self.constant or np.any(rows != rows[:1])
+                or np.ndim(reset) and np.any(reset[1:])):
+            return p.virtual(lead, tt, phi, time_axis=0, reset=reset)
+        first = LeaderState(*(np.asarray(a)[:1] for a in lead))
+        one = p.virtual(first, tt[:1], phi, time_axis=0,
+                        reset=reset[:1] if np.ndim(reset) else reset)
+        if not np.all(one.moving):  # heading held or a limit: not a function of the key
+            return p.virtual(lead, tt, phi, time_axis=0, reset=reset)
+        ph, v_f, omega_f = one.phi[0], one.v_f[0], one.omega_f[0]
         off = p.offsets.evaluate(tt)
         c, s = np.cos(lead.theta), np.sin(lead.theta)
         x = lead.x + c * off.l_x - s * off.l_y
@@ -87,7 +78,8 @@ def run_zoh(reference, p, t, rec, pose, t_end, recorder, bar):
     for k0 in range(0, len(t), chunk):
         tc = t[k0:k0 + chunk]
         tt = tc.reshape((-1,) + tail)
-        vrs = virtual(leader_at(reference, tt, t_end), tt, phi)
+        reset = direction_resets(reference, p, tc, t_end, None if k0 == 0 else t[k0 - 1])
+        vrs = virtual(leader_at(reference, tt, t_end), tt, phi, reset)
         phi = vrs.phi[-1]
         rc = rec[k0:k0 + chunk]
         n_rec = int(rc.sum())

@@ -1,15 +1,32 @@
-"""Continuous mode: the closed loop as an ODE, restarted at every breakpoint."""
+"""Continuous mode: the closed loop as an ODE, restarted at every breakpoint.
+
+The virtual robots' heading is continuous while they move (the direction rule of
+:func:`~phalanx.virtual.virtual_robots`), which makes their direction depend on the history.
+Within each stretch between breakpoints the heading offset is therefore tracked first on a
+grid of :data:`~phalanx.feedback.HEADING_STEP` seconds (vectorized, as the zoh engines carry
+it step by step); the right-hand side at any time t then continues from the grid instant
+just before t.  This gives the exact rule wherever the heading offset turns by less than 90
+degrees in one grid step (a relative turn rate below 157 rad/s).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..engines.numpy import fields_of
+from ..feedback import (
+    ATOL,
+    HEADING_STEP,
+    MAX_STEP,
+    RTOL,
+    closed_loop,
+    direction_resets,
+    fields_of,
+    heading_track,
+    leader_at,
+)
 from ..kinematics import unicycle_rhs
-from .loop import ATOL, MAX_STEP, RTOL, closed_loop, leader_at
 
 __all__ = ["run_continuous"]
-
 
 def run_continuous(reference, p, t_rec, pose, t_end, recorder, bar):
     """Solve the closed loop from 0 to t_end, recording at t_rec; returns the final pose."""
@@ -27,11 +44,26 @@ def run_continuous(reference, p, t_rec, pose, t_end, recorder, bar):
                 s[..., size:2 * size].reshape(s.shape[:-1] + shape),
                 s[..., 2 * size:].reshape(s.shape[:-1] + shape))
 
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
-        def rhs(tt, s, b=b, phi=phi):
+    for i, (a, b) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+        if i == 0:
+            reset0 = True
+        else:
+            r = direction_resets(reference, p, np.array([a]), t_end, np.nextafter(a, -np.inf))
+            reset0 = False if r is None else r[0]
+        grid = np.linspace(a, b, max(1, int(np.ceil((b - a) / HEADING_STEP - 1e-9))) + 1)
+        reset = np.zeros((len(grid),) + shape, dtype=bool)
+        reset[0] = reset0
+        track = heading_track(reference, p, grid, phi, reset, left_at=b)
+
+        def carried(tt, grid=grid, track=track):
+            j = np.clip(np.searchsorted(grid, tt, side="right") - 1, 0, len(grid) - 1)
+            return track[j]
+
+        def rhs(tt, s, b=b, carried=carried):
             lead = reference.evaluate(tt, side="left" if tt >= b else "right")
             x, y, th = split(s)
-            _, v, w = closed_loop(x, y, th, p.virtual(lead, tt, phi), p)
+            vr = p.virtual(lead, tt, carried(tt), reset=False)
+            _, v, w = closed_loop(x, y, th, vr, p)
             return np.concatenate([np.broadcast_to(c, shape).ravel()
                                    for c in unicycle_rhs(th, v, w)])
 
@@ -45,13 +77,13 @@ def run_continuous(reference, p, t_rec, pose, t_end, recorder, bar):
         if keep.any():
             ts = sol.t[keep]
             tt = ts.reshape((-1,) + tail)
-            vr = p.virtual(leader_at(reference, tt, t_end), tt, phi)
+            vr = p.virtual(leader_at(reference, tt, t_end), tt, carried(ts), reset=False)
             x, y, th = split(sol.y[:, keep].T)
             err, v, w = closed_loop(x, y, th, vr, p)
             rows = fields_of(x, y, th, vr, err, v, w, p.k_y)
             recorder.append({f: np.broadcast_to(val, (len(ts),) + shape)
                              for f, val in rows.items()})
         state = sol.y[:, -1]
-        phi = p.virtual(reference.evaluate(b, side="left"), b, phi).phi
+        phi = track[-1]
         bar.update(int(sel.sum()))
     return split(state), phi

@@ -1,0 +1,200 @@
+"""The closed loop, shared by every engine, mode, plant and the real-time controller.
+
+It sits below all of them (the engines, :mod:`phalanx.simulation` and
+:mod:`phalanx.controller` import it; it imports only the maths core): the loop parameters,
+one evaluation of the feedback, the time grid, the recording mask, the reference at the
+grid's instants (:func:`leader_at`), the instants where the virtual robots' direction is
+chosen afresh (:func:`direction_resets`) and the recorded fields (:func:`fields_of`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from .control import lyapunov, tracking_error, tracking_law
+from .references import LeaderState
+from .saturation import saturate
+from .virtual import virtual_robots
+
+__all__ = ["LoopParams", "time_grid", "closed_loop", "leader_at", "direction_resets",
+           "velocity_jumps", "heading_track", "HEADING_STEP",
+           "record_mask", "fields_of", "RTOL", "ATOL", "MAX_STEP", "JUMP_TOL"]
+
+RTOL, ATOL, MAX_STEP = 1e-11, 1e-13, 0.1  # continuous mode: solver tolerances, max step (s)
+#: A virtual robot's velocity counts as jumping at a breakpoint of the reference when its
+#: left and right limits differ by more than JUMP_TOL (1 + |q|) m/s.
+JUMP_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class LoopParams:
+    """Per-robot parameters of the closed loop: the offsets model (``evaluate(t) ->
+    Offsets``, see :mod:`phalanx.offsets`) and arrays shaped (N,), or (..., N) for a batch
+    of variants (:func:`~phalanx.simulation.simulate_batch`)."""
+
+    offsets: object
+    k_x: np.ndarray
+    k_y: np.ndarray
+    k_theta: np.ndarray
+    v_max: np.ndarray
+    omega_max: np.ndarray
+
+    @classmethod
+    def from_scenario(cls, scenario) -> LoopParams:
+        k_x, k_y, k_theta = scenario.gain_arrays()
+        v_max, omega_max = scenario.limit_arrays()
+        return cls(scenario.offset_model(), k_x, k_y, k_theta, v_max, omega_max)
+
+    @property
+    def n(self) -> int:
+        return self.k_x.shape[-1]
+
+    @cached_property
+    def shape(self) -> tuple:
+        """Broadcast shape of the robots' state: batch dimensions and N."""
+        off = self.offsets.evaluate(0.0)
+        return np.broadcast_shapes(*(np.shape(a) for a in (
+            self.k_x, self.k_y, self.k_theta, self.v_max, self.omega_max, off.l_x, off.l_y)))
+
+    def virtual(self, lead: LeaderState, t, phi, time_axis=None, reset=None):
+        """Virtual robots of the leader state ``lead`` at times t (shaped like lead's fields
+        with a trailing robot axis of 1, or scalar), eqs. (4)-(8) with the offsets' rates;
+        ``phi``, ``time_axis`` and ``reset`` as in :func:`~phalanx.virtual.virtual_robots`."""
+        off = self.offsets.evaluate(t)
+        l_dot, l_ddot = off.rates
+        return virtual_robots(lead, off.l_x, off.l_y, phi, l_dot=l_dot, l_ddot=l_ddot,
+                              time_axis=time_axis, reset=reset)
+
+    @cached_property
+    def saturates(self) -> bool:
+        """Whether any limit is finite (else eq. (3) is the identity and is skipped)."""
+        return bool(np.any(np.isfinite(self.v_max)) or np.any(np.isfinite(self.omega_max)))
+
+
+def closed_loop(x, y, theta, vr, p: LoopParams):
+    """One evaluation of the feedback: eq. (9), then (11) and (15), then (3).
+
+    ``vr`` is a :class:`~phalanx.virtual.VirtualRobots`.  Returns ``(error, v, omega)`` with
+    the commands after saturation.
+    """
+    err = tracking_error(x, y, theta, vr.x, vr.y, vr.theta)
+    v, w = tracking_law(err.e_x, err.e_y, err.e_theta, vr.v_f, vr.omega_f,
+                        p.k_x, p.k_y, p.k_theta)
+    if p.saturates:
+        v, w = saturate(v, w, p.v_max, p.omega_max)
+    return err, v, w
+
+
+def time_grid(t_end: float, dt: float) -> np.ndarray:
+    """Control instants ``k dt`` up to t_end, plus t_end itself if it is not one of them."""
+    n = int(np.floor(t_end / dt + 1e-9))
+    t = np.arange(n + 1) * dt
+    if t_end - t[-1] > 1e-9 * dt:
+        t = np.append(t, t_end)
+    else:
+        t[-1] = t_end
+    return t
+
+
+def record_mask(n_steps: int, every: int, record: str = "every") -> np.ndarray:
+    """Which of the n_steps grid instants are recorded: every ``every``-th and the last
+    ("every"), only the last ("final"), or none ("none")."""
+    mask = np.zeros(n_steps, dtype=bool)
+    if record == "every":
+        mask[::every] = True
+    if record != "none":
+        mask[-1] = True
+    return mask
+
+
+def leader_at(reference, t: np.ndarray, t_end: float) -> LeaderState:
+    """The reference at times t: right limits, except the left limit at t_end."""
+    right = reference.evaluate(t, side="right")
+    at_end = t >= t_end
+    if not np.any(at_end):
+        return right
+    left = reference.evaluate(t, side="left")
+    return LeaderState(*(np.where(at_end, a, b) for a, b in zip(left, right, strict=True)))
+
+
+def _q(lead: LeaderState, off):
+    """The virtual robots' velocity in the leader's frame, eq. (5) (see virtual_robots)."""
+    return lead.v - lead.omega * off.l_y + off.lx_dot, lead.omega * off.l_x + off.ly_dot
+
+
+def velocity_jumps(reference, p: LoopParams, t0: float, t1: float, t_end: float = np.inf):
+    """Breakpoints b of the reference with t0 < b <= t1 and b < t_end, and for each, which
+    robots' virtual-robot velocity jumps there (left and right limits differ by more than
+    :data:`JUMP_TOL`): ``(b shaped (B,), jumps shaped (B,) + p.shape)``."""
+    b = np.asarray(reference.breakpoints(t0, np.nextafter(t1, np.inf)), dtype=float)
+    b = b[(b > t0) & (b <= t1) & (b < t_end)]
+    if not len(b):
+        return b, np.zeros((0,) + p.shape, dtype=bool)
+    tail = (1,) * len(p.shape)
+    bb = b.reshape((-1,) + tail)
+    off = p.offsets.evaluate(bb)
+    lx, ly = _q(reference.evaluate(bb, side="left"), off)
+    rx, ry = _q(reference.evaluate(bb, side="right"), off)
+    scale = 1.0 + np.hypot(rx, ry)
+    jumps = np.abs(lx - rx) + np.abs(ly - ry) > JUMP_TOL * scale
+    return b, np.broadcast_to(jumps, (len(b),) + p.shape)
+
+
+def direction_resets(reference, p: LoopParams, t, t_end: float, t_prev=None):
+    """Where the virtual robots' direction is chosen afresh on the instants ``t``: at t = 0
+    (the first instant when ``t_prev`` is None) and at the first instant at or after each
+    breakpoint where a robot's reference velocity jumps (:func:`velocity_jumps`).
+
+    Returns a bool array shaped ``(len(t),) + p.shape``, or None if there is no reset."""
+    t = np.asarray(t, dtype=float)
+    lo = t[0] if t_prev is None else t_prev
+    b, jumps = velocity_jumps(reference, p, lo, t[-1], t_end)
+    if t_prev is not None and not len(b):
+        return None
+    out = np.zeros((len(t),) + p.shape, dtype=bool)
+    if t_prev is None:
+        out[0] = True
+    for k, jump in zip(np.searchsorted(t, b, side="left"), jumps, strict=True):
+        out[k] |= jump
+    return out
+
+
+def fields_of(x, y, th, vr, err, v, w, k_y) -> dict:
+    """The recorded fields of one or more samples (see :data:`phalanx.results.FIELDS`)."""
+    return {"x": x, "y": y, "theta": th, "x_ref": vr.x, "y_ref": vr.y,
+            "theta_ref": vr.theta, "v": v, "omega": w, "v_ref": vr.v_f,
+            "omega_ref": vr.omega_f, "e_x": err.e_x, "e_y": err.e_y, "e_theta": err.e_theta,
+            "V": lyapunov(err.e_x, err.e_y, err.e_theta, k_y)}
+
+
+#: Grid (s) on which the heading offset is carried where no engine step sets the instants (the
+#: continuous mode between breakpoints, a controller started late).
+HEADING_STEP = 0.01
+_TRACK_CHUNK = 1 << 18  # grid instants x robots evaluated at once
+
+
+def heading_track(reference, p: LoopParams, grid, phi, reset=None, left_at: float = np.inf):
+    """The virtual robots' heading offsets on the increasing instants ``grid``, carried in
+    from ``phi`` by the direction rule of :func:`~phalanx.virtual.virtual_robots`; ``reset``:
+    where the direction is chosen afresh (``(len(grid),) + p.shape`` bools or None).  The
+    reference is taken as its right limit, except its left limit at and after ``left_at``.
+    Returns an array shaped ``(len(grid),) + p.shape``; memory stays bounded by chunks."""
+    shape = p.shape
+    tail = (1,) * len(shape)
+    grid = np.asarray(grid, dtype=float)
+    out = np.empty((len(grid),) + shape)
+    step = max(1, _TRACK_CHUNK // max(1, int(np.prod(shape))))
+    for k0 in range(0, len(grid), step):
+        g = grid[k0:k0 + step].reshape((-1,) + tail)
+        lead = reference.evaluate(g, side="right")
+        if np.any(g >= left_at):
+            left = reference.evaluate(g, side="left")
+            lead = LeaderState(*(np.where(g >= left_at, a, b)
+                                 for a, b in zip(left, lead, strict=True)))
+        rst = False if reset is None else reset[k0:k0 + step]
+        track = p.virtual(lead, g, phi, time_axis=0, reset=rst).phi
+        out[k0:k0 + len(g)] = np.broadcast_to(track, (len(g),) + shape)
+        phi = out[k0 + len(g) - 1]
+    return out
