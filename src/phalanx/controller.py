@@ -11,10 +11,15 @@ formation started and the robots' latest poses; it returns the commands (v, omeg
         send(v, omega)
 
 It is the same maths as :func:`phalanx.simulate` (``scenario.reference()``,
-:class:`~phalanx.simulation.LoopParams` and :func:`~phalanx.simulation.closed_loop`), and it
-carries the virtual robots' held heading offsets (phi, eq. 8 in ERRATA.md) from one call to
-the next as the simulator does from one step to the next: fed with the simulator's poses on
-the simulator's time grid it reproduces the simulator's commands exactly.
+:class:`~phalanx.feedback.LoopParams` and :func:`~phalanx.feedback.closed_loop`), and it
+carries the virtual robots' heading state (the direction and heading offset phi of eq. 8,
+ERRATA.md) from one call to the next as the simulator does from one step to the next: fed
+with the simulator's poses on the simulator's time grid it reproduces the simulator's
+commands exactly.  Actual-leader robots (``reference = "actual-leader"``) track their
+leader's measured pose with the command that leader gets in the same call, chains resolved
+leader first, as in the simulator's realistic loop.  A controller started late (or asked
+about a time long after its last update) calls :meth:`~FormationController.advance` to carry
+the heading state there first.
 
 Missing and stale poses: a robot whose pose is missing in a call (a NaN row, or a name left
 out of the dict) keeps its last valid pose; once that pose is older than ``timeout`` seconds
@@ -30,7 +35,15 @@ from collections.abc import Mapping
 import numpy as np
 
 from .control import TrackingError
-from .simulation import LoopParams, closed_loop
+from .feedback import (
+    HEADING_STEP,
+    LoopParams,
+    chain_levels,
+    closed_loop,
+    direction_resets,
+    heading_track,
+    leader_states,
+)
 
 __all__ = ["FormationController"]
 
@@ -68,7 +81,48 @@ class FormationController:
         self.names = tuple(scenario.names)
         self._index = {name: i for i, name in enumerate(self.names)}
         self._t_end = float(scenario.simulation.t_end)
+        self._al = np.array([r.reference == "actual-leader" for r in scenario.robots],
+                            dtype=bool)
+        index = self._index
+        self._lead_idx = np.array([index.get(r.leader, i)
+                                   for i, r in enumerate(scenario.robots)])
+        self._levels = chain_levels(scenario)
         self.reset()
+
+    def _resets(self, t: float):
+        """Where the direction of eq. (8) is chosen afresh at this update: at the first one,
+        and for virtual-leader robots where their reference velocity jumped since the last
+        (as the simulator does; an actual-leader robot's reference is taken as continuous)."""
+        if self._t is None:
+            return True
+        jumps = direction_resets(self.reference, self.params, np.array([t]), self._t_end,
+                                 self._t)
+        return False if jumps is None else jumps[0] & ~self._al
+
+    def advance(self, t, step: float = HEADING_STEP) -> None:
+        """Carry the virtual robots' heading state (eq. 8's direction and heading offset,
+        see :func:`~phalanx.virtual.virtual_robots`) from the last update (or t = 0) to time
+        ``t`` on a grid of ``step`` seconds, without commanding anything: for a controller
+        that starts, or is queried, long after the formation did.  The next :meth:`update`
+        at ``t`` then uses the heading state the controller would have carried had it run
+        all along (exactly, wherever the heading turns by less than 90 degrees per step)."""
+        t = float(t)
+        t0 = 0.0 if self._t is None else self._t
+        if not t > t0:
+            return
+        grid = np.arange(t0, t, float(step))
+        if self._t is not None:
+            grid = grid[1:]
+        if not len(grid):
+            return
+        reset = direction_resets(self.reference, self.params, grid, self._t_end,
+                                 self._t)
+        if reset is not None:
+            reset = reset & ~self._al
+        track = heading_track(self.reference, self.params, grid, self._phi, reset,
+                              left_at=self._t_end)
+        self._phi = np.array(track[-1], dtype=float)
+        self._t = float(grid[-1])
 
     # -- state -------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -201,16 +255,34 @@ class FormationController:
         self._seen = np.where(valid, t, self._seen)
         self._pose = np.where(valid[:, None], pose, self._pose)
         active = (t - self._seen) <= self.timeout
-        # The virtual robots do not depend on the poses: phi is carried for every robot.
         side = "left" if t >= self._t_end else "right"
-        lead = self.reference.evaluate(np.float64(t), side=side)
-        vr = self.params.virtual(lead, t, self._phi)
-        held = np.where(active[:, None], self._pose, 0.0)  # no NaN arithmetic for inactive
-        err, v, w = closed_loop(held[:, 0], held[:, 1], held[:, 2], vr, self.params)
-        self._phi = np.broadcast_to(vr.phi, (self.n,)).astype(float)
-        self._v = np.where(active, v, 0.0)
-        self._omega = np.where(active, w, 0.0)
-        self._error = TrackingError(*(np.where(active, e, np.nan) for e in err))
+        lead_vl = self.reference.evaluate(np.float64(t), side=side)
+        reset = self._resets(t)
+        # The last valid poses (zeros for robots never seen: no NaN arithmetic; their
+        # commands are zero anyway).  A stale leader's last pose still places its followers.
+        meas = np.where(np.isfinite(self._pose), self._pose, 0.0).T
+        # Level by level of the actual-leader chains, as the simulator's realistic loop: an
+        # actual-leader robot's reference is its leader's pose with the command its leader
+        # gets in this same call.  The virtual robots of virtual-leader robots do not depend
+        # on the poses: phi is carried for every robot.
+        applied = np.zeros((2, self.n))
+        ref, errs = {}, None
+        for lev in range(self._levels.max() + 1):
+            here = self._levels == lev
+            lead = leader_states(lead_vl, meas, applied, self._al, self._lead_idx)
+            vr = self.params.virtual(lead, t, self._phi, reset=reset)
+            err, v, w = closed_loop(meas[0], meas[1], meas[2], vr, self.params)
+            applied = np.where(here, np.stack([np.where(active, v, 0.0),
+                                               np.where(active, w, 0.0)]), applied)
+            for key, value in zip(vr._fields, vr, strict=True):
+                value = np.broadcast_to(value, (self.n,))
+                ref[key] = np.where(here, value, ref[key]) if key in ref else value
+            errs = err if errs is None else type(err)(
+                *(np.where(here, a, b) for a, b in zip(err, errs, strict=True)))
+        vr = type(vr)(**ref)
+        self._phi = np.array(vr.phi, dtype=float)
+        self._v, self._omega = applied[0].copy(), applied[1].copy()
+        self._error = TrackingError(*(np.where(active, e, np.nan) for e in errs))
         self._active = active
         self._virtual = vr
         self._t = t

@@ -19,7 +19,7 @@ from .saturation import saturate
 from .virtual import virtual_robots
 
 __all__ = ["LoopParams", "time_grid", "closed_loop", "leader_at", "direction_resets",
-           "velocity_jumps", "heading_track", "HEADING_STEP",
+           "velocity_jumps", "heading_track", "HEADING_STEP", "leader_states", "chain_levels",
            "record_mask", "fields_of", "RTOL", "ATOL", "MAX_STEP", "JUMP_TOL"]
 
 RTOL, ATOL, MAX_STEP = 1e-11, 1e-13, 0.1  # continuous mode: solver tolerances, max step (s)
@@ -198,3 +198,27 @@ def heading_track(reference, p: LoopParams, grid, phi, reset=None, left_at: floa
         out[k0:k0 + len(g)] = np.broadcast_to(track, (len(g),) + shape)
         phi = out[k0 + len(g) - 1]
     return out
+
+
+def leader_states(lead: LeaderState, meas, velocity, al, lead_idx) -> LeaderState:
+    """Per-robot leader states: the virtual leader's, or a named robot's measured pose with
+    the velocity it executes (actual-leader)."""
+    if not al.any():
+        return lead
+    x, y, th = (meas[j, lead_idx] for j in range(3))
+    zero = np.zeros(len(al))
+    measured = (x, y, th, velocity[0, lead_idx], velocity[1, lead_idx], zero, zero)
+    return LeaderState(*(np.where(al, m, np.broadcast_to(f, al.shape))
+                         for m, f in zip(measured, lead, strict=True)))
+
+
+def chain_levels(scenario) -> np.ndarray:
+    """Depth of each robot in its actual-leader chain: 0 for virtual-leader robots."""
+    index = {name: i for i, name in enumerate(scenario.names)}
+    level = np.zeros(scenario.n_robots, dtype=int)
+    for i in range(scenario.n_robots):
+        j, depth = i, 0
+        while scenario.robots[j].leader is not None:
+            j, depth = index[scenario.robots[j].leader], depth + 1
+        level[i] = depth
+    return level

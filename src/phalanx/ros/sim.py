@@ -11,7 +11,9 @@ its newest command held; a robot that never received a command stands still.  Ti
 At the end (``duration``, Ctrl-C or SIGTERM) it returns, and writes as JSON to ``out``, the
 final poses and commands and the tracking errors of eq. (9): against the virtual robots at the
 formation time ``t_formation``, the time since the first cmd_vel was written (its DDS source
-timestamp; ``phalanx ros`` writes its first command at the formation's t = 0).
+timestamp; ``phalanx ros`` writes its first command at the formation's t = 0), with the
+virtual robots' heading state carried from t = 0 as the bridge's controller carries it
+(:meth:`~phalanx.controller.FormationController.advance`).
 """
 
 from __future__ import annotations
@@ -148,6 +150,7 @@ def run_sim(scenario, namespaces: dict, *, rate: float = 50.0, domain: int = 0,
         from ..controller import FormationController
 
         ctrl = FormationController(scenario, timeout=math.inf)
+        ctrl.advance(t_form)  # the heading state the bridge's controller carried up to t_form
         ctrl.update(t_form, np.column_stack([x, y, th]))
         e = ctrl.error
         info["errors"] = {"e_x": _json_list(e.e_x), "e_y": _json_list(e.e_y),
