@@ -31,10 +31,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..control import tracking_error
-from ..references import LeaderState
-from ..results import FIELDS
+from ..feedback import chain_levels, closed_loop, leader_at, leader_states, velocity_jumps
 from ..virtual import virtual_robots
-from .loop import closed_loop, leader_at
 
 __all__ = ["run_plant", "Faults", "Events", "chain_levels"]
 
@@ -82,30 +80,6 @@ class Events:
         return mask
 
 
-def _references(lead: LeaderState, meas, velocity, al, lead_idx) -> LeaderState:
-    """Per-robot leader states: the virtual leader's, or a named robot's measured pose with
-    the velocity it executes (actual-leader)."""
-    if not al.any():
-        return lead
-    x, y, th = (meas[j, lead_idx] for j in range(3))
-    zero = np.zeros(len(al))
-    measured = (x, y, th, velocity[0, lead_idx], velocity[1, lead_idx], zero, zero)
-    return LeaderState(*(np.where(al, m, np.broadcast_to(f, al.shape))
-                         for m, f in zip(measured, lead, strict=True)))
-
-
-def chain_levels(scenario) -> np.ndarray:
-    """Depth of each robot in its actual-leader chain: 0 for virtual-leader robots."""
-    index = {name: i for i, name in enumerate(scenario.names)}
-    level = np.zeros(scenario.n_robots, dtype=int)
-    for i in range(scenario.n_robots):
-        j, depth = i, 0
-        while scenario.robots[j].leader is not None:
-            j, depth = index[scenario.robots[j].leader], depth + 1
-        level[i] = depth
-    return level
-
-
 def run_plant(scenario, p, t, rec, pose, t_end, recorder, bar):
     """The realistic loop on the control grid t; returns the final true pose and phi."""
     sim = scenario.simulation
@@ -132,12 +106,22 @@ def run_plant(scenario, p, t, rec, pose, t_end, recorder, bar):
     cmd = np.zeros((2, n))
     cmd_time = np.zeros(n)
     phi = np.zeros(n)
+    # Where the direction of eq. (8) is chosen afresh: at t = 0, and for virtual-leader robots
+    # where their reference velocity jumps; an actual-leader robot's reference (its leader's
+    # measured motion) is taken as continuous, so its heading is.
+    jump_times, jumps = velocity_jumps(reference, p, t[0], t[-1], t_end)
+    resets = {0: np.ones(n, dtype=bool)}
+    for kb, jump in zip(np.searchsorted(t, jump_times, side="left"), jumps, strict=True):
+        resets[int(kb)] = resets.get(int(kb), np.zeros(n, dtype=bool)) | (jump & ~al)
     cols = np.arange(n)
     levels = chain_levels(scenario)
     kicks = list(events.kicks)
     h = sim.plant_dt
-    r = 0
-    chunk = {f: np.empty((int(rec.sum()), n)) for f in FIELDS}
+    from ..engines.numpy import chunk_steps, fields_of
+    from .recording import ChunkBuffer
+
+    # one chunk of recorded rows at a time, streamed to the recorder (bounded memory)
+    chunk = ChunkBuffer(recorder, max(1, min(chunk_steps(n), int(rec.sum()))), (n,))
     for k, tk in enumerate(t):
         # 1. measurement: noisy, delayed, maybe lost
         true = np.stack([*model.pose(state), *model.velocity(state)])
@@ -158,8 +142,9 @@ def run_plant(scenario, p, t, rec, pose, t_end, recorder, bar):
         ref = {}
         for lev in range(levels.max() + 1):
             here = levels == lev
-            lead = _references(lead_vl, meas, applied, al, lead_idx)
-            vr = virtual_robots(lead, off.l_x, off.l_y, phi, l_dot=l_dot, l_ddot=l_ddot)
+            lead = leader_states(lead_vl, meas, applied, al, lead_idx)
+            vr = virtual_robots(lead, off.l_x, off.l_y, phi, l_dot=l_dot, l_ddot=l_ddot,
+                                reset=resets.get(k, False))
             _, v, w = closed_loop(meas[0], meas[1], meas[2], vr, p)
             now = here & sent
             cmd = np.where(now, np.stack([v, w]), cmd)
@@ -172,12 +157,8 @@ def run_plant(scenario, p, t, rec, pose, t_end, recorder, bar):
         phi = vr.phi
         if rec[k]:
             err = tracking_error(true[0], true[1], true[2], vr.x, vr.y, vr.theta)
-            from ..engines.numpy import fields_of
-
-            for f, value in fields_of(true[0], true[1], true[2], vr, err, applied[0],
-                                      applied[1], p.k_y).items():
-                chunk[f][r] = value
-            r += 1
+            chunk.add(fields_of(true[0], true[1], true[2], vr, err, applied[0], applied[1],
+                                p.k_y))
         # the plant, every plant_dt until the next control instant
         if k + 1 < len(t):
             steps = max(1, int(round((t[k + 1] - tk) / h)))
@@ -193,5 +174,5 @@ def run_plant(scenario, p, t, rec, pose, t_end, recorder, bar):
                 state = model.step(state, applied[0], applied[1], sub, events.stuck(ts))
         if k % _EVERY == 0:
             bar.update(min(_EVERY, len(t) - k))
-    recorder.append(chunk)
+    chunk.flush()
     return model.pose(state), phi

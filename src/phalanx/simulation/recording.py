@@ -4,7 +4,10 @@ Engines hand a recorder the samples of each chunk of steps (arrays shaped
 ``(rows, *state_shape)`` per field).  :class:`MemoryRecorder` keeps them in preallocated
 arrays; :class:`DiskRecorder` streams them into one ``.npy`` file per field (the header
 written up front with the final shape, rows appended as they come), so memory stays bounded
-by one chunk however long the run, and the result reads them back memory-mapped.
+by one chunk however long the run, and the result reads them back memory-mapped.  Both copy
+what they are given, so a caller may reuse its chunk's arrays.  Loops that record one sample
+at a time (the realistic loop) gather them in a :class:`ChunkBuffer`, which hands the
+recorder a chunk whenever it is full.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ import numpy as np
 
 from ..results import FIELDS
 
-__all__ = ["MemoryRecorder", "DiskRecorder", "make_recorder"]
+__all__ = ["MemoryRecorder", "DiskRecorder", "ChunkBuffer", "make_recorder"]
 
 
 class MemoryRecorder:
@@ -52,7 +55,8 @@ class DiskRecorder:
 
     def append(self, chunk: dict) -> None:
         for f in FIELDS:
-            self.files[f].write(np.ascontiguousarray(chunk[f], dtype="<f8").tobytes())
+            # the array's own buffer, not a bytes copy of it
+            self.files[f].write(np.ascontiguousarray(chunk[f], dtype="<f8"))
         self.row += len(chunk["x"])
 
     def finish(self) -> dict:
@@ -66,3 +70,33 @@ class DiskRecorder:
 def make_recorder(rows: int, shape: tuple, folder=None):
     """A DiskRecorder into ``folder`` if given, else a MemoryRecorder."""
     return MemoryRecorder(rows, shape) if folder is None else DiskRecorder(folder, rows, shape)
+
+
+class ChunkBuffer:
+    """Samples recorded one at a time, handed to ``recorder`` ``rows`` at once.
+
+    Holds one chunk: ``rows`` rows of every field, each row shaped ``shape``.  Call
+    :meth:`add` per recorded instant and :meth:`flush` once at the end (it hands over the
+    rows of a last, partial chunk)."""
+
+    def __init__(self, recorder, rows: int, shape: tuple):
+        if rows < 1:
+            raise ValueError(f"rows: must be >= 1, got {rows}")
+        self.recorder = recorder
+        self.data = {f: np.empty((rows,) + tuple(shape)) for f in FIELDS}
+        self.rows = rows
+        self.row = 0
+
+    def add(self, sample: dict) -> None:
+        """Record one instant: ``sample`` maps every field to a value shaped ``shape``."""
+        for f in FIELDS:
+            self.data[f][self.row] = sample[f]
+        self.row += 1
+        if self.row == self.rows:
+            self.flush()
+
+    def flush(self) -> None:
+        """Hand the rows gathered so far to the recorder."""
+        if self.row:
+            self.recorder.append({f: a[:self.row] for f, a in self.data.items()})
+            self.row = 0
