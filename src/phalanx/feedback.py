@@ -19,10 +19,17 @@ from .saturation import saturate
 from .virtual import virtual_robots
 
 __all__ = ["LoopParams", "time_grid", "closed_loop", "leader_at", "direction_resets",
-           "velocity_jumps", "heading_track", "HEADING_STEP", "leader_states", "chain_levels",
-           "record_mask", "fields_of", "RTOL", "ATOL", "MAX_STEP", "JUMP_TOL"]
+           "velocity_jumps", "heading_track", "tolerances", "leader_states", "chain_levels",
+           "record_mask", "fields_of", "RTOL", "ATOL", "FD_RTOL", "FD_ATOL", "MAX_STEP",
+           "JUMP_TOL", "HEADING_STEP"]
 
 RTOL, ATOL, MAX_STEP = 1e-11, 1e-13, 0.1  # continuous mode: solver tolerances, max step (s)
+#: Continuous mode's tolerances where the reference or the offsets are differentiated by
+#: finite differences (a user FunctionPath or FunctionOffsets): their rounding noise (about
+#: 1e-10 relative in v and omega, 1e-7 in the rates) keeps the solver at RTOL from ever
+#: meeting its tolerance, so it would shrink its steps to nothing.  The states are then
+#: accurate to about 1e-8 m (measured on the docs' example against tighter solves).
+FD_RTOL, FD_ATOL = 1e-8, 1e-10
 #: A virtual robot's velocity counts as jumping at a breakpoint of the reference when its
 #: left and right limits differ by more than JUMP_TOL (1 + |q|) m/s.
 JUMP_TOL = 1e-9
@@ -85,6 +92,16 @@ def closed_loop(x, y, theta, vr, p: LoopParams):
     if p.saturates:
         v, w = saturate(v, w, p.v_max, p.omega_max)
     return err, v, w
+
+
+def tolerances(reference, p: LoopParams) -> tuple[float, float]:
+    """``(rtol, atol)`` of the continuous mode's solver: :data:`RTOL`, :data:`ATOL`, or the
+    bounded :data:`FD_RTOL`, :data:`FD_ATOL` where the reference or the offsets say they are
+    differentiated by finite differences (a ``finite_differences`` attribute)."""
+    if getattr(reference, "finite_differences", False) or getattr(
+            p.offsets, "finite_differences", False):
+        return FD_RTOL, FD_ATOL
+    return RTOL, ATOL
 
 
 def time_grid(t_end: float, dt: float) -> np.ndarray:

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import ParameterError
-from .finite_differences import central_differences
+from .finite_differences import central_differences_many
 
 __all__ = ["Offsets", "ConstantOffsets", "FormationChange", "ChangingOffsets",
            "FunctionOffsets", "quintic_blend"]
@@ -123,8 +123,13 @@ class FunctionOffsets:
     robot.  With the default step 1e-3 s the rates are accurate to about 1e-13 m/s and
     1e-10 m/s^2 for offsets of order 1 m varying on a time scale of 1 s, near t = 0 (rounding
     error; scale ``step`` with the time scale).  The rounding of t + k h grows with |t|, so
-    late in a long run the error grows proportionally: about 2e-11 m/s at t = 1000 s.
+    late in a long run the error grows proportionally: about 2e-11 m/s at t = 1000 s.  The
+    continuous mode solves with the bounded tolerances of :data:`~phalanx.feedback.FD_RTOL`
+    for such offsets.
     """
+
+    #: Derivatives by finite differences (their rounding noise bounds the ODE tolerances).
+    finite_differences = True
 
     def __init__(self, fn, n: int, step: float = 1e-3):
         if not callable(fn):
@@ -146,14 +151,18 @@ class FunctionOffsets:
 
         return cls(stacked, len(fns), step)
 
-    def _component(self, i):
-        def f(t):
-            return np.broadcast_to(np.asarray(self.fn(t)[i], dtype=float),
-                                   np.shape(t)[:-1] + (self.n,) if np.ndim(t) else (self.n,))
-        return f
+    def _pair(self, t):
+        """(l_x, l_y) at t shaped (..., 1), each broadcast to t.shape[:-1] + (N,)."""
+        lx, ly = self.fn(t)
+        shape = np.shape(t)[:-1] + (self.n,)
+        return (np.broadcast_to(np.asarray(lx, dtype=float), shape),
+                np.broadcast_to(np.asarray(ly, dtype=float), shape))
 
     def evaluate(self, t) -> Offsets:
         t = np.asarray(t, dtype=float)
-        lx, lxd, lxdd, _ = central_differences(self._component(0), t, self.step)
-        ly, lyd, lydd, _ = central_differences(self._component(1), t, self.step)
+        tt = t.reshape(1, 1) if t.ndim == 0 else t  # a scalar as a series of one instant
+        (lx, lxd, lxdd, _), (ly, lyd, lydd, _) = central_differences_many(
+            self._pair, tt, self.step)
+        if t.ndim == 0:
+            lx, ly, lxd, lyd, lxdd, lydd = (a[0] for a in (lx, ly, lxd, lyd, lxdd, lydd))
         return Offsets(lx, ly, lxd, lyd, lxdd, lydd)

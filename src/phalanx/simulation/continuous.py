@@ -14,15 +14,14 @@ from __future__ import annotations
 import numpy as np
 
 from ..feedback import (
-    ATOL,
     HEADING_STEP,
     MAX_STEP,
-    RTOL,
     closed_loop,
     direction_resets,
     fields_of,
     heading_track,
     leader_at,
+    tolerances,
 )
 from ..kinematics import unicycle_rhs
 
@@ -38,6 +37,7 @@ def run_continuous(reference, p, t_rec, pose, t_end, recorder, bar):
     state = np.concatenate([np.broadcast_to(a, shape).ravel() for a in pose])
     phi = np.zeros(shape)
     edges = np.concatenate([[0.0], reference.breakpoints(0.0, t_end), [t_end]])
+    rtol, atol = tolerances(reference, p)
 
     def split(s):
         return (s[..., :size].reshape(s.shape[:-1] + shape),
@@ -70,7 +70,7 @@ def run_continuous(reference, p, t_rec, pose, t_end, recorder, bar):
         last = b >= t_end
         sel = (t_rec >= a) & ((t_rec < b) | (last & (t_rec <= b)))
         sol = solve_ivp(rhs, (a, b), state, method="DOP853", t_eval=np.union1d(t_rec[sel], [b]),
-                        rtol=RTOL, atol=ATOL, max_step=MAX_STEP)
+                        rtol=rtol, atol=atol, max_step=MAX_STEP)
         if not sol.success:
             raise RuntimeError(f"ODE solver failed on [{a}, {b}] s: {sol.message}")
         keep = np.isin(sol.t, t_rec[sel])
