@@ -74,6 +74,27 @@ class LoopParams:
         return virtual_robots(lead, off.l_x, off.l_y, phi, l_dot=l_dot, l_ddot=l_ddot,
                               time_axis=time_axis, reset=reset)
 
+    def along(self, reference, t, t_end: float):
+        """The virtual robots at the increasing instants ``t`` (from t = 0, or from any first
+        instant, where the direction is chosen afresh), shaped ``(len(t),) + shape``, with
+        the heading carried along time and chosen afresh where the reference's velocity
+        jumps: what the engines compute step by step.  The reference is taken as
+        :func:`leader_at` takes it (its left limit at t_end)."""
+        t = np.asarray(t, dtype=float)
+        tt = t.reshape((-1,) + (1,) * len(self.shape))
+        reset = direction_resets(reference, self, t, t_end)
+        return self.virtual(leader_at(reference, tt, t_end), tt, 0.0, time_axis=0, reset=reset)
+
+    @classmethod
+    def for_offsets(cls, l_x, l_y) -> LoopParams:
+        """Loop parameters for constant offsets alone (unit gains, no limits): enough for
+        :meth:`along` and the virtual robots."""
+        from .offsets import ConstantOffsets
+
+        l_x, l_y = np.asarray(l_x, dtype=float), np.asarray(l_y, dtype=float)
+        one, inf = np.ones(l_x.shape), np.full(l_x.shape, np.inf)
+        return cls(ConstantOffsets(l_x, l_y), one, one, one, inf, inf)
+
     @cached_property
     def saturates(self) -> bool:
         """Whether any limit is finite (else eq. (3) is the identity and is skipped)."""

@@ -26,14 +26,12 @@ def _offsets_of(result, offsets):
 def slots(result, offsets=None):
     """The slots at the record times: the virtual robots (eqs. (4)-(8)) of the virtual
     leader with the design ``offsets`` (N, 2) (default: the scenario's offsets)."""
-    from ..simulation.loop import leader_at
-    from ..virtual import virtual_robots
+    from ..feedback import LoopParams
 
     scen = result.scenario
     l_x, l_y = _offsets_of(result, offsets)
-    t = np.asarray(result.t, dtype=float)[:, None]
-    lead = leader_at(scen.reference(), t, scen.simulation.t_end)
-    return virtual_robots(lead, l_x, l_y, 0.0, time_axis=0)
+    return LoopParams.for_offsets(l_x, l_y).along(scen.reference(), result.t,
+                                                  scen.simulation.t_end)
 
 
 def slot_result(result, offsets=None):
