@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import pytest
 
+from phalanx.atomic import mark_output
 from phalanx.cli import main
 
 COLUMNS = ("t,robot,x,y,theta,x_ref,y_ref,theta_ref,v,omega,v_ref,omega_ref,"
@@ -129,6 +130,7 @@ def test_existing_folder_replaced_only_on_success(tmp_path):
     out = tmp_path / "run"
     out.mkdir()
     (out / "keep.txt").write_text("old")
+    mark_output(out, "run")  # a phalanx output folder (a user's own folder is never replaced)
     bad = tmp_path / "bad.toml"
     bad.write_text(GOOD.replace("t_end = 2.0", "t_end = -2.0"))
     assert main(["run", str(bad), "--out", str(out), "--quiet"]) == 2

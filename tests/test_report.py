@@ -17,6 +17,7 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
+from phalanx.atomic import MARKER  # noqa: E402
 from phalanx.cli import main  # noqa: E402
 from phalanx.report import render_dict, render_report, write_report  # noqa: E402
 from phalanx.report.data import flatten, format_value  # noqa: E402
@@ -126,8 +127,8 @@ def test_report_is_self_contained(run_dir, tmp_path):
     assert len(embedded) == len(pngs)
     blobs = {base64.b64decode(src.split(",", 1)[1]) for src in embedded}
     assert blobs == {p.read_bytes() for p in pngs}
-    # No temporary file is left next to the report.
-    assert not [p for p in run.iterdir() if p.name.startswith(".")]
+    # No temporary file is left next to the report (the run's .phalanx-output marker stays).
+    assert not [p for p in run.iterdir() if p.name.startswith(".") and p.name != MARKER]
 
 
 def test_report_shows_scenario_values(run_dir, tmp_path):
@@ -172,18 +173,19 @@ def test_report_uses_metrics_and_stability_modules(run_dir, tmp_path, monkeypatc
         return {"units": {"qq_metric": "rad"},
                 "robots": {n: {"qq_metric": 0.5 + i} for i, n in enumerate(result.names)}}
 
-    def stability_summary(scenario):
+    def stability_summary(scenario, mode=None):
         seen["stability"] = scenario.names
+        seen["mode"] = mode
         return {"robots": {n: {"qq_pole": -1.75} for n in scenario.names},
                 "routh_everywhere": True, "agree": True, "marginal": False}
 
     monkeypatch.setitem(sys.modules, "phalanx.metrics",
                         types.SimpleNamespace(compute_metrics=compute_metrics))
-    monkeypatch.setitem(sys.modules, "phalanx.stability",
+    monkeypatch.setitem(sys.modules, "phalanx.stability_report",
                         types.SimpleNamespace(stability_summary=stability_summary))
     text = write_report(copy_run(run_dir, tmp_path)).read_text(encoding="utf-8")
     assert seen == {"metrics": ("alpha", "bravo", "charlie"),
-                    "stability": ("alpha", "bravo", "charlie")}
+                    "stability": ("alpha", "bravo", "charlie"), "mode": "zoh"}
     assert "computed by phalanx.metrics.compute_metrics" in text
     assert ">2.5</td>" in text and ">-1.75</td>" in text
     assert re.search(r"routh_everywhere</th><td>yes</td>", text)
@@ -192,14 +194,14 @@ def test_report_uses_metrics_and_stability_modules(run_dir, tmp_path, monkeypatc
 
 def test_report_falls_back_to_the_run_summary(run_dir, tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "phalanx.metrics", None)  # as if not installed
-    monkeypatch.setitem(sys.modules, "phalanx.stability", None)
+    monkeypatch.setitem(sys.modules, "phalanx.stability_report", None)
     from phalanx.results import summary_rows
     from phalanx.rundir import load_run
 
     run = copy_run(run_dir, tmp_path)
     text = write_report(run).read_text(encoding="utf-8")
     assert "run summary (phalanx.metrics is not available" in text
-    assert "not available: phalanx.stability is not installed" in text
+    assert "not available: phalanx.stability_report is not installed" in text
     rows = summary_rows(load_run(run))
     row = re.search(r"<tr><th scope=\"row\">final_error</th>(.*?)</tr>", text).group(1)
     cells = re.findall(r"<td[^>]*>([^<]*)</td>", row)
@@ -208,20 +210,21 @@ def test_report_falls_back_to_the_run_summary(run_dir, tmp_path, monkeypatch):
 
 def test_report_with_the_real_metrics_and_stability(run_dir, tmp_path):
     metrics = pytest.importorskip("phalanx.metrics")
-    stability = pytest.importorskip("phalanx.stability")
+    stability = pytest.importorskip("phalanx.stability_report")
     from phalanx.rundir import load_run
 
     run = copy_run(run_dir, tmp_path)
     text = write_report(run).read_text(encoding="utf-8")
     result = load_run(run)
     for section, expect in ((metrics.compute_metrics(result), "metrics"),
-                            (stability.stability_summary(result.scenario), "stability")):
+                            (stability.stability_summary(result.scenario, mode=result.mode),
+                             "stability")):
         numbers = [v for p, v in flatten(section).items()
                    if "units" not in p and isinstance(v, float)]
         assert numbers, expect
         for v in numbers[:20]:
             assert f">{format_value(v)}</td>" in text, (expect, v)
-    assert "computed by phalanx.stability.stability_summary" in text
+    assert "computed by phalanx.stability_report.stability_summary" in text
 
 
 def test_report_without_scenario_toml_uses_run_json(run_dir, tmp_path):

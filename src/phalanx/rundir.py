@@ -9,7 +9,9 @@ A run folder is the unit that later commands (report, compare, ...) work on.  It
   the robot names and the summary;
 * ``scenario.toml`` -- the scenario's TOML text as read (when it came from a file);
 * ``metrics.json`` -- the metrics of :mod:`phalanx.metrics`;
-* the figures, and ``report.html`` when asked for.
+* the figures, and ``report.html`` when asked for;
+* ``.phalanx-output`` -- the marker of a phalanx output folder (:mod:`phalanx.atomic`): an
+  existing folder at ``out`` is replaced only if it holds one (or is empty).
 
 :func:`load_run` reads a folder back into a :class:`~phalanx.results.Result`, with its
 scenario rebuilt from ``scenario.toml`` and the settings of ``run.json``.
@@ -18,84 +20,23 @@ scenario rebuilt from ``scenario.toml`` and the settings of ``run.json``.
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
-import uuid
-from contextlib import contextmanager
-from dataclasses import replace
 from pathlib import Path
 
-__all__ = ["atomic_directory", "atomic_file", "write_run", "load_run"]
+# atomic_file and atomic_directory live in phalanx.atomic, load_run in phalanx.runread (below
+# the report, which this module uses); they are re-exported here as before.
+from .atomic import MARKER, atomic_directory, atomic_file
+from .runread import load_run
 
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-@contextmanager
-def atomic_file(path, suffix: str = ".tmp"):
-    """Yield a temporary file's path next to ``path``; on success rename it to ``path``.
-
-    The block writes the temporary file (``suffix`` lets writers that go by the extension
-    recognise it); it then gets a plain file's mode (0666 less the umask) and replaces
-    ``path`` in one rename.  On any error it is removed, so ``path`` is never half-written.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
-    os.close(fd)
-    tmp = Path(name)
-    try:
-        yield tmp
-        tmp.chmod(0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
-@contextmanager
-def atomic_directory(final):
-    """Yield a fresh temporary folder next to ``final``; on success rename it to ``final``.
-
-    An existing ``final`` is replaced only when the block succeeds.  On any error the
-    temporary folder is removed (and a parent folder created for it, if left empty), so no
-    half-written output is ever visible.
-    """
-    final = Path(final)
-    parent = final.parent
-    if final.exists() and not final.is_dir():
-        raise ValueError(f"--out: {final} exists and is not a folder")
-    created = [p for p in [parent, *parent.parents] if not p.exists()]
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.tmp-", dir=parent))
-    tmp.chmod(0o777 & ~_umask())  # mkdtemp makes it 0700; a run folder is an ordinary folder
-    try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        for p in created:  # innermost first
-            try:
-                p.rmdir()
-            except OSError:
-                break
-        raise
-    if final.exists():
-        old = parent / f".{final.name}.old-{uuid.uuid4().hex[:8]}"
-        final.rename(old)
-        tmp.rename(final)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        tmp.rename(final)
+__all__ = ["atomic_directory", "atomic_file", "write_run", "load_run", "check_room",
+           "existing_ancestor", "MARKER"]
 
 
 def write_run(result, out, *, plots: bool = True, summary: list | None = None,
               robot_figures: int | None = 12, metrics: dict | None = None,
               report: bool = False, extra=None) -> Path:
     """Write a complete run folder for ``result`` at ``out`` (atomically); returns ``out``.
+    An existing ``out`` is replaced only if phalanx wrote it (else ValueError, see
+    :func:`phalanx.atomic.check_replaceable`).
 
     ``robot_figures``: per-robot figures for the first that many robots (None: all).
     ``metrics``: the run's metrics (:func:`phalanx.metrics.compute_metrics`), written to
@@ -106,7 +47,7 @@ def write_run(result, out, *, plots: bool = True, summary: list | None = None,
         raise ValueError("a batch result (fields shaped (T, B, N)) has no run folder; "
                          "save its arrays with numpy instead")
     recorded = len(result.t) > 0
-    with atomic_directory(out) as tmp:
+    with atomic_directory(out, "run") as tmp:
         if recorded:
             result.to_csv(tmp / "trajectory.csv")
             result.leader_to_csv(tmp / "leader.csv")
@@ -140,6 +81,33 @@ def write_run(result, out, *, plots: bool = True, summary: list | None = None,
     return out
 
 
+def existing_ancestor(path) -> Path:
+    """``path`` itself if it exists, else its nearest existing parent folder."""
+    path = Path(path).absolute()
+    return next(p for p in (path, *path.parents) if p.exists())
+
+
+def check_room(out, scenario, record: str = "every", spooled: bool = False) -> None:
+    """ValueError (one line) when the run folder ``out`` of ``scenario`` certainly does not
+    fit on its disk: its recording (``record``: "every", "final" or "none") takes at least
+    :meth:`~phalanx.scenarios.Scenario.recording_bytes` in trajectory.csv (8 bytes a value;
+    the CSV text takes 2 to 3 times more), and as much again while it is ``spooled`` (streamed
+    to a temporary folder next to ``out``)."""
+    import shutil
+
+    from .scenarios.runsize import format_bytes
+
+    need = scenario.recording_bytes(record) * (2 if spooled else 1)
+    where = existing_ancestor(Path(out).parent)
+    free = shutil.disk_usage(where).free
+    if need > free:
+        raise ValueError(f"--out: the recording of {scenario.n_robots} robots every "
+                         f"{scenario.simulation.record_dt:g} s for {scenario.simulation.t_end:g}"
+                         f" s would take at least {format_bytes(need)} on the disk of {where}, "
+                         f"which has {format_bytes(free)} free; record less (a longer "
+                         "--record-dt, --record final) or shorten --t-end")
+
+
 def _write_final(result, path) -> None:
     """final.csv: each robot's pose at t_end (written whatever was recorded)."""
     lines = ["robot,x,y,theta"]
@@ -147,37 +115,3 @@ def _write_final(result, path) -> None:
         lines.append(f"{name}," + ",".join(repr(float(result.final[k][i]))
                                           for k in ("x", "y", "theta")))
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-
-
-def load_run(folder):
-    """Read a run folder written by :func:`write_run` back into a Result.
-
-    ``result.scenario`` is rebuilt from ``scenario.toml`` with the time settings and mode of
-    ``run.json`` (None when the folder has no scenario.toml); ``result.leader`` comes from
-    ``leader.csv``.  Raises ValueError naming the folder when it is not a run folder.
-    """
-    import numpy as np
-
-    from .results import LEADER_FIELDS, read_trajectory_csv
-
-    folder = Path(folder)
-    if not (folder / "trajectory.csv").is_file():
-        raise ValueError(f"{folder}: not a run folder (no trajectory.csv)")
-    result = read_trajectory_csv(folder / "trajectory.csv")
-    info = {}
-    if (folder / "run.json").is_file():
-        info = json.loads((folder / "run.json").read_text(encoding="utf-8"))
-    leader = {}
-    if (folder / "leader.csv").is_file():
-        table = np.loadtxt(folder / "leader.csv", delimiter=",", skiprows=1, ndmin=2)
-        leader = {f: table[:, j + 1] for j, f in enumerate(LEADER_FIELDS)}
-    scenario = None
-    if (folder / "scenario.toml").is_file():
-        from .scenarios import parse_scenario
-
-        text = (folder / "scenario.toml").read_text(encoding="utf-8")
-        scenario = parse_scenario(text, file=info.get("source") or str(folder / "scenario.toml"),
-                                  stem=info.get("name", folder.name))
-        scenario = scenario.with_simulation(
-            **{k: info[k] for k in ("t_end", "dt", "record_dt", "mode") if k in info})
-    return replace(result, leader=leader, scenario=scenario, mode=info.get("mode", "zoh"))

@@ -20,7 +20,13 @@ import math
 import os
 import sys
 
-__all__ = ["main", "build_parser", "number"]
+__all__ = ["main", "build_parser", "number", "SCENARIO_HELP"]
+
+#: Help of every command's scenario argument (set by :func:`build_parser` on each of them).
+SCENARIO_HELP = ("a built-in scenario's name (see `phalanx scenarios`) or the path of a .toml "
+                 "file; a built-in name written without .toml or '/' always means the "
+                 "built-in, even where the current folder holds a file or folder of that "
+                 "name (write ./NAME for that one)")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -63,7 +69,18 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for module in _command_modules():
         module.register(sub)
+    _scenario_help(parser)
     return parser
+
+
+def _scenario_help(parser) -> None:
+    """Give every sub-command's positional ``scenario`` argument :data:`SCENARIO_HELP`."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in action.choices.values():
+                _scenario_help(child)
+        elif action.dest == "scenario" and not action.option_strings:
+            action.help = SCENARIO_HELP
 
 
 def main(argv=None) -> int:

@@ -25,7 +25,8 @@ def register(sub) -> None:
         "Writes DIR/robustness.csv, DIR/robustness.md, one figure per case (PNG and SVG) and "
         "the scenario files of every run (DIR/scenarios), atomically.")
     rob.add_argument("--out", metavar="DIR", help="output folder (default: out/robustness); "
-                     "replaced only when the experiment succeeds")
+                     "replaced only when the experiment succeeds, and only if it is empty or "
+                     "was written by phalanx (it holds a .phalanx-output file)")
     rob.add_argument("--quick", action="store_true",
                      help="short runs and small figures (for tests; not the real numbers)")
     rob.add_argument("--no-progress", action="store_true",
@@ -38,8 +39,6 @@ def cmd_robustness(args) -> int:
     from ..experiment import format_table, run_experiment
 
     out = Path(args.out) if args.out else Path("out") / "robustness"
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out: {out} exists and is not a folder")
     out, rows = run_experiment(out, quick=args.quick,
                                progress=False if args.no_progress else None)
     if not args.quiet:

@@ -92,18 +92,21 @@ def run_cases(settings: Settings | None = None, progress: bool | None = None,
 def run_experiment(out, *, quick: bool = False, progress: bool | None = None,
                    dpi: int | None = None) -> tuple[Path, list[dict]]:
     """Run the experiment and write its folder ``out`` atomically: robustness.csv,
-    robustness.md, ``<case>.png``/``.svg`` and ``scenarios/<case>-<mode>.toml``.
+    robustness.md, ``<case>.png``/``.svg`` and ``scenarios/<case>-<mode>.toml``.  An existing
+    ``out`` is replaced only if phalanx wrote it (see :func:`phalanx.atomic.check_replaceable`,
+    checked before the runs start).
     ``quick``: short runs and low-resolution PNGs (for tests).  ``progress``: a progress
     bar over the runs (None: only on a terminal).  Returns (out, rows)."""
     dpi = dpi or (60 if quick else 130)
-    from ..rundir import atomic_directory
+    from ..atomic import atomic_directory, check_replaceable
 
+    out = Path(out)
+    check_replaceable(out)  # refuse a folder of the user's own before the runs, not after
     s = base_settings(quick)
     results = run_cases(s, progress)
     rows = [case_row(case, mode, results[case][mode], design_offsets(case, s))
             for case in CASES for mode in MODES]
-    out = Path(out)
-    with atomic_directory(out) as tmp:
+    with atomic_directory(out, "experiment") as tmp:
         (tmp / "robustness.csv").write_text(_csv_text(rows), encoding="utf-8")
         (tmp / "robustness.md").write_text(_markdown(rows, s, quick), encoding="utf-8")
         (tmp / "scenarios").mkdir()

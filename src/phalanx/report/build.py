@@ -7,7 +7,7 @@ import datetime as _dt
 import re
 from pathlib import Path
 
-from ..rundir import atomic_file
+from ..atomic import atomic_file
 from .data import (
     format_value,
     read_run,

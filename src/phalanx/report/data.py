@@ -4,11 +4,12 @@
 * :func:`run_metrics` -- ``metrics.json`` if the folder has one, else
   :func:`phalanx.metrics.compute_metrics` if that module exists, else the run summary of
   :func:`phalanx.results.summary_rows` in the same nested layout;
-* :func:`run_stability` -- :func:`phalanx.stability.stability_summary` of the scenario;
+* :func:`run_stability` -- :func:`phalanx.stability_report.stability_summary` of the
+  scenario (its real offsets along the run; in mode zoh the loop sampled at the run's dt);
 * :func:`flatten`, :func:`unit_of`, :func:`format_value` -- generic helpers, so that the
   exact key names of the metrics and stability dicts do not matter.
 
-``phalanx.metrics`` and ``phalanx.stability`` are imported lazily and are optional.
+``phalanx.metrics`` and ``phalanx.stability_report`` are imported lazily and are optional.
 """
 
 from __future__ import annotations
@@ -27,9 +28,9 @@ SUMMARY_UNITS = {"initial_error": "m", "final_error": "m", "max_abs_omega": "rad
 
 
 def read_run(folder):
-    """``phalanx.rundir.load_run(folder)``, with every way a folder can be unreadable turned
+    """``phalanx.runread.load_run(folder)``, with every way a folder can be unreadable turned
     into one ValueError that names the folder."""
-    from ..rundir import load_run
+    from ..runread import load_run
 
     folder = Path(folder)
     if not folder.exists():
@@ -114,14 +115,14 @@ def run_stability(result) -> tuple[dict | None, str]:
     """(stability summary or None, a note saying where it came from or why it is missing)."""
     if result.scenario is None:
         return None, "not available: the run folder has no scenario.toml"
-    stability = _optional("stability")
+    stability = _optional("stability_report")
     if stability is None or not hasattr(stability, "stability_summary"):
-        return None, "not available: phalanx.stability is not installed"
-    try:
-        data = stability.stability_summary(result.scenario)
+        return None, "not available: phalanx.stability_report is not installed"
+    try:  # the loop the run used: sampled at its dt in mode zoh
+        data = stability.stability_summary(result.scenario, mode=result.mode)
     except ValueError as exc:
         raise ValueError(f"cannot compute the stability summary: {exc}") from None
-    return data, "computed by phalanx.stability.stability_summary"
+    return data, "computed by phalanx.stability_report.stability_summary"
 
 
 # -- generic nested dicts ------------------------------------------------------------------

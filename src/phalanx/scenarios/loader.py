@@ -8,6 +8,7 @@ same loader.  Unknown and missing keys, wrong types and invalid values all raise
 from __future__ import annotations
 
 import difflib
+import os
 import re
 import tomllib
 from dataclasses import asdict, replace
@@ -29,7 +30,7 @@ from .schema import (
 )
 
 __all__ = ["load_scenario", "parse_scenario", "builtin_names", "builtin_path", "locate",
-           "template_text"]
+           "template_text", "is_builtin_name"]
 
 # Allowed keys of each table, with a short description of the allowed values.
 TOP_KEYS = {"name": "string", "description": "string", "simulation": "table",
@@ -70,14 +71,23 @@ def template_text(name: str) -> str:
     return ref.read_text(encoding="utf-8").replace("NAME", name)
 
 
+def is_builtin_name(source) -> bool:
+    """True when ``source`` is a built-in scenario's name, without ``.toml`` or a path
+    separator: it then means the built-in, whatever the current folder holds (./NAME does not)."""
+    text = str(source)
+    return (not text.endswith(".toml") and text in builtin_names()
+            and not any(sep and sep in text for sep in ("/", os.sep, os.altsep)))
+
+
 def load_scenario(source) -> Scenario:
-    """Load a scenario from a TOML file path, or by the name of a built-in scenario."""
+    """Load a scenario by the name of a built-in scenario (see :func:`is_builtin_name`), or
+    from a TOML file path."""
+    if is_builtin_name(source):
+        ref = builtin_path(str(source))
+        return parse_scenario(ref.read_text(encoding="utf-8"), file=f"{source}.toml",
+                              stem=str(source))
     path = Path(source)
     if path.suffix != ".toml" and not path.exists():
-        if str(source) in builtin_names():
-            ref = builtin_path(str(source))
-            return parse_scenario(ref.read_text(encoding="utf-8"), file=f"{source}.toml",
-                                  stem=str(source))
         raise ScenarioError(
             f"no scenario file and no built-in scenario named {str(source)!r}; "
             f"built-in scenarios: {', '.join(builtin_names())}")

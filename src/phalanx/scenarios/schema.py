@@ -14,6 +14,7 @@ from numbers import Real
 import numpy as np
 
 from ..errors import ParameterError
+from .runsize import grid_steps, record_rows, recording_bytes, steps_problem, too_long
 
 __all__ = [
     "ScenarioError",
@@ -96,6 +97,8 @@ class SimulationConfig:
         set_ = object.__setattr__
         set_(self, "t_end", number("t_end", self.t_end, "s", positive=True))
         set_(self, "dt", number("dt", self.dt, "s", positive=True))
+        if self.dt > self.t_end:
+            raise ScenarioError(too_long("dt", self.t_end, self.dt), "dt")
         rec = self.dt if self.record_dt is None else number(
             "record_dt", self.record_dt, "s", positive=True)
         ratio = rec / self.dt
@@ -123,6 +126,11 @@ class SimulationConfig:
     def record_every(self) -> int:
         """Number of control steps between recorded samples."""
         return int(round(self.record_dt / self.dt))
+
+    @property
+    def steps(self) -> float:
+        """Number of control steps (see :func:`~phalanx.scenarios.runsize.grid_steps`)."""
+        return grid_steps(self.t_end, self.dt)
 
 
 @dataclass(frozen=True)
@@ -308,6 +316,16 @@ class Scenario:
             if np.shape(ch.target) != (n, 2):
                 raise ScenarioError(f"expected offsets for {n} robots, got shape "
                                     f"{np.shape(ch.target)}", f"formation.changes[{i}]")
+        problem = steps_problem(self.simulation, n)
+        if problem is not None:
+            raise ScenarioError(problem[1], f"simulation.{problem[0]}")
+
+    def recording_bytes(self, record: str = "every") -> float:
+        """Bytes of the recording of a run with ``record`` = "every", "final" or "none"
+        (see :func:`~phalanx.scenarios.runsize.recording_bytes`)."""
+        sim = self.simulation
+        return recording_bytes(record_rows(sim.steps, sim.record_every, record),
+                                       self.n_robots)
 
     @staticmethod
     def _check_leaders(robots, index):
@@ -394,4 +412,16 @@ class Scenario:
                 value = getattr(self.simulation, key)
                 if abs(value - self.simulation.dt) <= 1e-12 * value:  # it followed dt
                     changes[key] = None
-        return replace(self, simulation=replace(self.simulation, **changes))
+        pair = {"t_end", "dt"} & set(changes)  # an error names the one of them changed
+        blame = pair.pop() if len(pair) == 1 else None
+        try:
+            sim = replace(self.simulation, **changes)
+        except ScenarioError as err:
+            if blame == "t_end" and err.key == "dt":  # the new t_end is shorter than dt
+                raise ScenarioError(too_long("t_end", float(changes["t_end"]),
+                                                     self.simulation.dt), "t_end") from None
+            raise
+        problem = steps_problem(sim, self.n_robots, blame)
+        if problem is not None:
+            raise ScenarioError(problem[1], problem[0])
+        return replace(self, simulation=sim)

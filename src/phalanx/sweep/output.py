@@ -19,12 +19,16 @@ def _columns(sweep: Sweep) -> list[str]:
     return ["run", "point", *sweep.grid, "seed", "engine", *metric_names()]
 
 
+#: The files of a sweep's summary folder (all that one written before the marker holds).
+SUMMARY_FILES = ("runs.csv", "runs.parquet", "points.csv", "heatmap.png", "heatmap.svg")
+
+
 def _write_summary(sweep: Sweep, out: Path, rows: list, metric: str):
-    from ..rundir import atomic_directory
+    from ..atomic import atomic_directory
 
     cols = _columns(sweep)
     final = out / "summary"
-    with atomic_directory(final) as tmp:
+    with atomic_directory(final, "sweep-summary", legacy=SUMMARY_FILES) as tmp:
         _write_csv(tmp / "runs.csv", cols, rows)
         note = _write_parquet(tmp / "runs.parquet", cols, rows)
         means = point_means(rows, sweep.grid, metric)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..rundir import atomic_file
+from ..atomic import atomic_file, mark_output
 from .output import _write_summary
 from .plan import Sweep, metric_names, scattered_starts
 
@@ -52,6 +52,8 @@ def _worker_init():  # pragma: no cover - runs in the worker processes
 
 def _execute(tasks, scheduler, workers):
     """Yield the rows of each task as it finishes."""
+    if not tasks:  # every run is done already: nothing to start
+        return
     if scheduler is not None:
         yield from _execute_dask(tasks, scheduler)
         return
@@ -133,8 +135,10 @@ def _open_folder(sweep: Sweep, out: Path) -> Path:
             raise ValueError(f"--out: {out} holds a different sweep (differs in "
                              f"{', '.join(diff)}); choose another --out or remove it")
     elif out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise ValueError(f"--out: {out} exists and is not a sweep folder (no sweep.json)")
+        raise ValueError(f"--out: {out} exists and is not a sweep folder (no sweep.json); "
+                         "choose another --out")
     (out / "runs").mkdir(parents=True, exist_ok=True)
+    mark_output(out, "sweep")
     _write_json(manifest, {"identity": ident, "seeds": sweep.seeds,
                            "runs": sweep.n_runs, "points": len(sweep.points)})
     return out / "runs"
