@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 from phalanx import parse_scenario
 from phalanx import stability as S
+from phalanx import stability_report as R
 from phalanx.cli import main
 from phalanx.control import error_dynamics, tracking_law
 
@@ -235,7 +236,7 @@ def test_propose_gains_without_solution_raises(kwargs, word):
 # -- along a scenario ----------------------------------------------------------------------
 
 def test_paper_scenario_is_stable_everywhere(paper_scenario):
-    s = S.stability_summary(paper_scenario)
+    s = R.stability_summary(paper_scenario)
     assert s["routh_everywhere"] and s["agree"]
     assert not s["marginal"] and not s["unstable"]
     sim = paper_scenario.simulation
@@ -258,7 +259,7 @@ def test_paper_scenario_is_stable_everywhere(paper_scenario):
         damp = min(damping_of(scipy_poles(math.hypot(0.1 - w * ly, w * lx), w, 1, 1, 10))
                    for w in (0.4, -0.4))
         assert r["min_damping"]["min"] == pytest.approx(damp, abs=1e-9)
-    text = S.format_stability(s)
+    text = R.format_stability(s)
     assert all(n in text for n in ("leader", "follower1", "follower2"))
     assert "asymptotically stable" in text and "UNSTABLE" not in text
 
@@ -305,7 +306,7 @@ def expected_runs(t, spans):
                                           (8.0, [(2.0, 5.0), (7.0, math.inf)])])
 def test_stop_segment_is_reported_marginal_at_the_right_times(t_end, spans):
     sc = parse_scenario(STOP.format(t_end=t_end))
-    s = S.stability_summary(sc)
+    s = R.stability_summary(sc)
     t = np.arange(round(t_end / 0.05) + 1) * 0.05  # the control instants k dt
     want = expected_runs(t, spans)
     assert s["marginal"] and not s["routh_everywhere"] and not s["unstable"] and s["agree"]
@@ -322,19 +323,19 @@ def test_stop_segment_is_reported_marginal_at_the_right_times(t_end, spans):
     straight = decay_of(scipy_poles(0.1, 0.0, 2.0, 0.5, 4.0))
     lead = s["robots"]["lead"]["slowest_decay_outside_marginal"]
     assert lead["min"] == pytest.approx(straight, rel=1e-9) and 6.0 <= lead["t"] <= 7.0
-    text = S.format_stability(s)
+    text = R.format_stability(s)
     assert "marginally" in text and "2..4.95" in text
 
 
 def test_summary_on_given_times_and_bad_times():
     sc = parse_scenario(STOP.format(t_end=7.0))
-    s = S.stability_summary(sc, t=[0.0, 1.0, 3.0, 4.0, 5.5, 7.0])
+    s = R.stability_summary(sc, t=[0.0, 1.0, 3.0, 4.0, 5.5, 7.0])
     assert s["n_samples"] == 6
     assert s["robots"]["lead"]["marginal_intervals"] == [[3.0, 4.0]]
     with pytest.raises(ValueError, match="t: times must be in increasing order"):
-        S.stability_summary(sc, t=[1.0, 0.0])
+        R.stability_summary(sc, t=[1.0, 0.0])
     with pytest.raises(ValueError, match="t:"):
-        S.stability_summary(sc, t=[])
+        R.stability_summary(sc, t=[])
 
 
 # -- command line ----------------------------------------------------------------------------

@@ -21,6 +21,10 @@ reference varies slowly (within a segment of a segments reference, not across it
 
 Every function takes arrays broadcastable to a common shape (..., N) (float64) and works
 elementwise; matrices get two trailing axes (..., 3, 3) and poles one (..., 3).
+
+The sampled (zero-order-hold) loop, whose stability also depends on the control period dt,
+is in :mod:`phalanx.stability_sampled`; the summary along a scenario's reference is in
+:mod:`phalanx.stability_report` (both import this module, never the other way round).
 """
 
 from __future__ import annotations
@@ -46,8 +50,6 @@ __all__ = [
     "decay_rates_of",
     "damping_ratios_of",
     "propose_gains",
-    "stability_summary",
-    "format_stability",
 ]
 
 
@@ -297,8 +299,3 @@ def propose_gains(v, omega, *, decay=None, damping=None, k_y=None) -> GainSet:
     return GainSet(_out(kx), _out(ky.copy()), _out(kx / ky))
 
 
-# -- along a scenario ----------------------------------------------------------------------
-
-
-# The along-the-reference summary lives in stability_report (it needs the scenario layer).
-from .stability_report import format_stability, stability_summary  # noqa: E402

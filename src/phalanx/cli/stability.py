@@ -5,6 +5,7 @@
     phalanx gains --v 0.1 --omega 0.4       # poles of the paper's gains at (v_f, omega_f)
     phalanx gains --v 0.1 --omega 0.4 --decay 0.5     # propose gains for a decay rate
     phalanx gains --v 0.1 --omega 0.4 --damping 0.7   # ... or for a damping ratio
+    phalanx gains --v 0.1 --omega 0.4 --dt 0.3        # the zoh loop sampled at dt
 """
 
 from __future__ import annotations
@@ -23,22 +24,29 @@ def register(sub) -> None:
     st = sub.add_parser(
         "stability", help="Routh-Hurwitz and closed-loop poles along a scenario's reference",
         description="Frozen-time stability of each robot's linearised tracking loop "
-        "(eqs. (17)-(19)) along its reference: slowest decay rate, smallest damping ratio, "
-        "Routh-Hurwitz at every time, marginal intervals (reference standing still). "
-        "Exit code 0 whatever the verdict; 2 on bad input.")
+        "(eqs. (17)-(19)) along its reference, with the scenario's real offsets along the "
+        "run: slowest decay rate, smallest damping ratio, Routh-Hurwitz at every time, "
+        "marginal intervals (reference standing still), the largest stable control period, "
+        "and in mode zoh the eigenvalues of the loop sampled at dt (exact zero-order-hold "
+        "discretisation) against the unit circle. Exit code 0 whatever the verdict; 2 on "
+        "bad input.")
     st.add_argument("scenario", help="built-in scenario name or path to a .toml file")
     st.add_argument("--dt", type=number, metavar="S", help="sample period, s (default: the "
                     "scenario's dt)")
     st.add_argument("--t-end", type=number, metavar="S", help="end time, s")
+    st.add_argument("--mode", choices=("zoh", "continuous"), help="loop to analyse: zoh "
+                    "(sampled at dt) or continuous (default: the scenario's mode)")
     st.add_argument("--json", action="store_true", help="print the summary as JSON")
     st.set_defaults(func=cmd_stability)
 
     g = sub.add_parser(
         "gains", help="poles of the linearised loop at one (v_f, omega_f); propose gains",
         description="Poles, slowest decay rate, smallest damping ratio and Routh-Hurwitz "
-        "verdict of the linearised loop (eq. (17)) at a reference velocity (v_f, omega_f). "
+        "verdict of the linearised loop (eq. (17)) at a reference velocity (v_f, omega_f), "
+        "and the largest stable control period of the zoh loop. "
         "With --decay or --damping, propose gains for that target (balanced rule "
-        "k_x = k_theta k_y, see docs/stability.md) and show their poles.")
+        "k_x = k_theta k_y, see docs/stability.md) and show their poles. With --dt, also "
+        "the eigenvalues of the loop sampled at that period.")
     g.add_argument("--v", type=number, required=True, metavar="M/S",
                    help="reference linear velocity v_f, m/s")
     g.add_argument("--omega", type=number, required=True, metavar="RAD/S",
@@ -47,6 +55,8 @@ def register(sub) -> None:
     g.add_argument("--k-y", type=number, metavar="K", help="k_y, 1/m^2 (default 1; with "
                    "--damping it is kept, with --decay it is set by the rule)")
     g.add_argument("--k-theta", type=number, metavar="K", help="k_theta, m^2/s (default 10)")
+    g.add_argument("--dt", type=number, metavar="S", help="control period of a zoh loop, s: "
+                   "show the eigenvalues of the sampled loop and its verdict")
     target = g.add_mutually_exclusive_group()
     target.add_argument("--decay", type=number, metavar="R",
                         help="propose gains with slowest decay rate R, 1/s (damping 1/sqrt 2)")
@@ -60,14 +70,14 @@ def _load(args):
 
     scenario = load_scenario(args.scenario)
     try:
-        return scenario.with_simulation(dt=args.dt, t_end=args.t_end)
+        return scenario.with_simulation(dt=args.dt, t_end=args.t_end, mode=args.mode)
     except ScenarioError as err:
         raise ScenarioError(f"{err.message} (with the command-line options)",
                             f"simulation.{err.key}", scenario.source) from None
 
 
 def cmd_stability(args) -> int:
-    from ..stability import format_stability, stability_summary
+    from ..stability_report import format_stability, stability_summary
 
     summary = stability_summary(_load(args))
     if args.json:
@@ -111,12 +121,38 @@ def _report(v, omega, k_x, k_y, k_theta) -> list[str]:
     ]
 
 
+def _sampled_report(v, omega, k_x, k_y, k_theta, dt) -> list[str]:
+    import numpy as np
+
+    from .. import stability_sampled as ss
+
+    lim = ss.largest_stable_dt(v, omega, k_x, k_y, k_theta)
+    lines = ["largest stable control period (zoh): "
+             + ("unbounded (no dt scanned is unstable)" if not np.isfinite(lim)
+                else f"{lim:.10g} s")]
+    if dt is None:
+        return lines
+    z = ss.sampled_poles(v, omega, k_x, k_y, k_theta, dt)
+    z = z[np.lexsort((z.imag, z.real))]
+    cls = int(ss.sampled_classes(v, omega, k_x, k_y, k_theta, dt))
+    verdict = {1: "asymptotically stable (every |z| < 1)",
+               0: "only marginally stable (z = 1: the reference stands still)",
+               -1: f"UNSTABLE (an eigenvalue with |z| >= 1; the largest stable dt is "
+                   f"{lim:.6g} s)"}[cls]
+    return lines + [
+        f"sampled loop at dt = {dt:g} s, eigenvalues z: "
+        + ", ".join(_complex(complex(s)) for s in z),
+        f"spectral radius: {float(np.abs(z).max()):.12g}",
+        f"sampled loop (zoh, dt = {dt:g} s): {verdict}",
+    ]
+
+
 def cmd_gains(args) -> int:
     import math
 
     from ..stability import DEFAULT_DAMPING, propose_gains
 
-    for flag in ("v", "omega", "k_x", "k_y", "k_theta", "decay", "damping"):
+    for flag in ("v", "omega", "k_x", "k_y", "k_theta", "decay", "damping", "dt"):
         val = getattr(args, flag)
         if val is not None and not math.isfinite(val):
             raise ValueError(f"--{flag.replace('_', '-')}: expected a finite number, "
@@ -147,6 +183,10 @@ def cmd_gains(args) -> int:
     label = "gains" if args.decay is None and args.damping is None else "proposed gains"
     lines.append(f"{label}: k_x = {gains['k_x']:.12g}, k_y = {gains['k_y']:.12g}, "
                  f"k_theta = {gains['k_theta']:.12g}")
+    if args.dt is not None and not args.dt > 0:
+        raise ValueError(f"--dt: must be > 0 (s), got {args.dt:g}")
     lines += _report(args.v, args.omega, gains["k_x"], gains["k_y"], gains["k_theta"])
+    lines += _sampled_report(args.v, args.omega, gains["k_x"], gains["k_y"], gains["k_theta"],
+                             args.dt)
     print("\n".join(lines))
     return 0
