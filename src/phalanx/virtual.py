@@ -31,6 +31,9 @@ __all__ = ["SPEED_EPS", "VirtualRobots", "virtual_robots", "hold_last"]
 #: undefined (eqs. 7-8 divide by the speed).
 SPEED_EPS = 1e-12
 _TWO_PI = 2.0 * np.pi
+#: |cos| of the angle between a direction and the previous heading at or below which the two
+#: count as perpendicular (the continuity rule is ambiguous there: the leader's way decides).
+_PERPENDICULAR = 1e-12
 
 
 class VirtualRobots(NamedTuple):
@@ -79,9 +82,11 @@ def _continuity_sign(dx, dy, phi_prev):
     """Direction that keeps the heading continuous: +1 where ``(dx, dy)`` points within 90
     degrees of the previous heading offset ``phi_prev`` (both in the leader's frame), -1 where
     it points against it (the velocity reversed: the virtual robot passed through rest).
-    Exactly perpendicular (ambiguous) falls back to the leader's way."""
+    Perpendicular to rounding (|cos| <= :data:`_PERPENDICULAR`: ambiguous) falls back to the
+    leader's way."""
     dot = dx * np.cos(phi_prev) + dy * np.sin(phi_prev)
-    return np.where(dot > 0.0, 1.0, np.where(dot < 0.0, -1.0, _leader_sign(dx)))
+    clear = np.abs(dot) > _PERPENDICULAR * np.hypot(dx, dy)
+    return np.where(clear, np.where(dot > 0.0, 1.0, -1.0), _leader_sign(dx))
 
 
 def _turns(ref, raw):
@@ -111,8 +116,11 @@ def _chain_signs(dx, dy, defined, reset, phi_last):
     dxp = np.take_along_axis(dx, pi, axis=0)
     dyp = np.take_along_axis(dy, pi, axis=0)
     rel = dx * dxp + dy * dyp
-    start = defined & (reset | ~has_prev)
-    absolute = np.where(reset, _leader_sign(dx), _continuity_sign(dx, dy, phi_last))
+    ambiguous = has_prev & (np.abs(rel) <= _PERPENDICULAR * np.hypot(dx, dy)
+                            * np.hypot(dxp, dyp))
+    start = defined & (reset | ~has_prev | ambiguous)
+    absolute = np.where(reset | ambiguous, _leader_sign(dx),
+                        _continuity_sign(dx, dy, phi_last))
     factor = np.where(start, absolute, np.where(rel < 0.0, -1.0, 1.0))
     neg = (defined & (factor < 0.0)).astype(np.int64)
     count = np.cumsum(neg, axis=0)

@@ -5,7 +5,8 @@ their rates) are evaluated with numpy; then one kernel runs, for every robot in 
 every step of the chunk in turn: the virtual robot (eqs. 4-8, with the carried heading offset
 and the direction rule of virtual_robots), the tracking error (9), the law (11), (15), the
 saturation (3), the recording and the exact step of eq. (1).  The formulas are those of the
-numpy functions, in the same order, so the two engines agree to rounding (tested to 1e-12).
+numpy functions, in the same order, so the two engines agree to rounding (tested to 1e-12;
+they differ only where libm's atan2 and numpy's arctan2 round differently, by about 1e-14).
 Compiled on first use and cached on disk.
 """
 
@@ -18,7 +19,7 @@ import numpy as np
 from ..feedback import direction_resets, leader_at
 from ..offsets import ConstantOffsets
 from ..results import FIELDS
-from ..virtual import SPEED_EPS
+from ..virtual import _PERPENDICULAR, SPEED_EPS
 
 __all__ = ["run_zoh"]
 
@@ -41,7 +42,8 @@ def _robot(i, lead, trig, off, varying, dts, recrow, rrow, rtab, kx, ky, kth, vm
     the direction is chosen afresh) or -1 (no reset); per-robot (M,) arrays; out: (14, R, M).
 
     The same formulas as the numpy engine, in the same order, so that the two agree to the
-    last bit wherever libm and numpy round sin and cos alike (tested to 1e-12).  The virtual
+    last bit wherever libm's atan2 and numpy's arctan2 round alike (they differ by 1 ulp on a
+    few per cent of arguments: then by about 1e-14; tested to 1e-12).  The virtual
     robot's heading offset, v_f and omega_f are recomputed only when the leader's (v, omega,
     rates) or the offsets change or the direction is chosen afresh, which gives the same
     values without the atan2 and sqrt (the heading rule of virtual_robots keeps them while
@@ -75,12 +77,10 @@ def _robot(i, lead, trig, off, varying, dts, recrow, rrow, rtab, kx, ky, kth, vm
                 # eq. (8) with the direction rule of virtual_robots: afresh the leader's way,
                 # else the one that keeps the heading within 90 degrees of the last one
                 dot = 0.0 if rst else dx * math.cos(ph) + dy * math.sin(ph)
-                if dot > 0.0:
-                    sign = 1.0
-                elif dot < 0.0:
-                    sign = -1.0
-                else:
+                if abs(dot) <= _PERPENDICULAR * math.hypot(dx, dy):  # afresh, or ambiguous
                     sign = 1.0 if dx >= 0.0 else -1.0
+                else:
+                    sign = 1.0 if dot > 0.0 else -1.0
                 raw = math.atan2(sign * dy, sign * dx)
                 turns = round((ph - raw) / _TWO_PI)
                 ph = raw if turns == 0.0 else raw + turns * _TWO_PI
@@ -171,7 +171,7 @@ def run_zoh(reference, p, t, rec, pose, t_end, recorder, bar):
         off = np.stack([_flat(a, shape) for a in o])[:, None, :]
     kernel = _parallel if m >= _PARALLEL_MIN else _serial
     tail = (1,) * len(shape)
-    chunk = max(1, _CHUNK // m) if not varying else max(1, (1 << 20) // m)
+    chunk = max(1, (_CHUNK if not varying else _CHUNK // 2) // m)
     dt_all = np.append(np.diff(t), 0.0)
     for k0 in range(0, len(t), chunk):
         tc = t[k0:k0 + chunk]
