@@ -20,7 +20,8 @@ def register(sub) -> None:
                          "DIR/run.json and the figures. Options override the file.")
     run.add_argument("scenario", help="built-in scenario name or path to a .toml file")
     run.add_argument("--out", metavar="DIR", help="output folder (default: out/<name>); "
-                     "replaced only when the run succeeds")
+                     "replaced only when the run succeeds, and only if it is empty or was "
+                     "written by phalanx (it holds a .phalanx-output file)")
     run.add_argument("--dt", type=number, metavar="S", help="control period dt, s (also sets "
                      "record_dt where the file left it equal to dt)")
     run.add_argument("--t-end", type=number, metavar="S", help="end time t_end, s")
@@ -77,8 +78,12 @@ def load_with_overrides(args):
         return scenario.with_simulation(dt=args.dt, t_end=args.t_end, mode=args.mode,
                                         record_dt=args.record_dt)
     except ScenarioError as err:
-        raise ScenarioError(f"{err.message} (with the command-line options)",
-                            f"simulation.{err.key}", scenario.source) from None
+        options = {"dt": "--dt", "t_end": "--t-end", "record_dt": "--record-dt",
+                   "mode": "--mode"}
+        given = [o for k, o in options.items() if getattr(args, k) is not None]
+        which = options.get(err.key) if options.get(err.key) in given else ", ".join(given)
+        raise ScenarioError(f"{err.message} (with {which})", f"simulation.{err.key}",
+                            scenario.source) from None
 
 
 def cmd_run(args) -> int:
@@ -97,7 +102,23 @@ def cmd_run(args) -> int:
         if getattr(args, key) is not None and not getattr(args, key) > 0:
             raise ValueError(f"--{key.replace('_', '-')}: must be > 0 (m)")
     out = Path(args.out) if args.out else Path("out") / _safe_name(scenario.name)
-    with _spool(scenario, args.record) as record_dir:
+    from ..atomic import check_replaceable
+    from ..rundir import check_room
+
+    check_replaceable(out)  # refuse a folder of the user's own before the run, not after it
+    check_room(out, scenario, args.record, _spooled(scenario, args.record))
+    import sys
+
+    from ..stability_report import scenario_sampling_warning
+
+    warning = scenario_sampling_warning(scenario)  # zoh: dt beyond the largest stable one
+    if warning:
+        print(warning, file=sys.stderr)
+    from ..diagnostics import reference_warnings
+
+    for line in reference_warnings(scenario):  # a reference that no robot can follow
+        print(line, file=sys.stderr)
+    with _spool(scenario, args.record, out) as record_dir:
         result = simulate(scenario, engine=args.engine, record=args.record,
                           record_dir=record_dir, progress=None)
         _finish_run(args, scenario, result, out)
@@ -108,16 +129,21 @@ def cmd_run(args) -> int:
 SPOOL_BYTES = 256 * 2**20
 
 
+def _spooled(scenario, record: str) -> bool:
+    return scenario.recording_bytes(record) > SPOOL_BYTES
+
+
 @contextmanager
-def _spool(scenario, record: str):
-    """A temporary folder to stream a large recording into (None for small ones)."""
-    sim = scenario.simulation
-    rows = 1 if record == "final" else 0 if record == "none" else int(
-        sim.t_end / sim.record_dt) + 2
-    if rows * scenario.n_robots * 14 * 8 <= SPOOL_BYTES:
+def _spool(scenario, record: str, out):
+    """A temporary folder next to ``out`` (on the disk the run is written to, not in a
+    possibly memory-backed /tmp) to stream a large recording into; None for small ones."""
+    if not _spooled(scenario, record):
         yield None
         return
-    folder = tempfile.mkdtemp(prefix=".phalanx-record-")
+    from ..rundir import existing_ancestor
+
+    folder = tempfile.mkdtemp(prefix=".phalanx-record-",
+                              dir=existing_ancestor(Path(out).parent))
     try:
         yield folder
     finally:
@@ -206,6 +232,15 @@ def cmd_check(args) -> int:
     s = load_scenario(args.scenario)
     leader = s.leader.summary() if hasattr(s.leader, "summary") else type(s.leader).__name__
     changes = f", {len(s.changes)} formation changes" if s.changes else ""
+    from ..scenarios.runsize import format_bytes
+
     print(f"{s.source}: ok ({s.n_robots} robots, leader: {leader}{changes}, "
-          f"t_end {s.simulation.t_end:g} s)")
+          f"t_end {s.simulation.t_end:g} s, {s.simulation.steps:.0f} steps of "
+          f"{s.simulation.dt:g} s, recording {format_bytes(s.recording_bytes())})")
+    import sys
+
+    from ..diagnostics import reference_warnings
+
+    for line in reference_warnings(s):  # a reference that no robot can follow
+        print(line, file=sys.stderr)
     return 0

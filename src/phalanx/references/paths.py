@@ -15,6 +15,15 @@ callable is differentiated by finite differences (:class:`FunctionPath`).
 by ``rotation`` (rad) and moves it by ``center`` (m).  Headings are continuous (not wrapped):
 each reference keeps a fine table of its unwrapped heading over one period and picks the
 2 pi branch nearest to it.
+
+A curve may stop: the speed vanishes with a nonzero acceleration a = pddot (a cusp, as on a
+Lissajous curve that retraces itself, or a user path).  Near the stop pdot ~ a tau +
+pdddot tau^2/2, so the motion reverses, and omega tends to (pddot x pdddot)/(2 |pddot|^2)
+from both sides.  The leader then keeps its heading (the axis of the motion, continuous
+through the stop) and changes direction: past the stop v < 0, until the next one.  v, theta,
+omega and their rates are smooth through it, and at and near the stop omega and omegadot come
+from series that do not divide by the speed (:mod:`.stops`), with vdot = pddot along the
+heading at the stop.
 """
 
 from __future__ import annotations
@@ -22,50 +31,16 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ParameterError
-from ..finite_differences import central_differences
-from ..kinematics import wrap_angle
+from ..finite_differences import central_differences_many
 from .base import LeaderState
 from .jets import Jet, sin_cos
+from .stops import STILL, HeadingTable, find_cusps, stop_series
 
 __all__ = ["PathReference", "Circle", "Lemniscate", "Sinusoid", "Lissajous", "FunctionPath",
            "HeadingTable", "DIRECTIONS"]
 
 DIRECTIONS = ("forward", "reverse")
-_STILL = 1e-12  # m/s: below this speed the heading comes from the acceleration's direction
-
-
-class HeadingTable:
-    """Continuous heading of a curve from its wrapped values, at any parameter value.
-
-    ``raw(s)`` gives the wrapped heading at parameter s in [lo, hi].  The table samples it
-    finely enough that neighbouring samples differ by < 0.5 rad, unwraps it, and for a
-    periodic curve records the winding per period, so that ``table(s, raw(s))`` is the
-    continuous heading at any s: the 2 pi branch of raw(s) nearest the table.
-    """
-
-    def __init__(self, raw, lo: float, hi: float, periodic: bool, n: int = 2048):
-        self.lo, self.hi, self.periodic = float(lo), float(hi), bool(periodic)
-        while True:
-            grid = np.linspace(self.lo, self.hi, n + 1)
-            table = np.unwrap(raw(grid))
-            if np.max(np.abs(np.diff(table)), initial=0.0) < 0.5 or n >= 1 << 21:
-                break
-            n *= 4
-        self.table, self.step = table, (self.hi - self.lo) / n
-        turns = (table[-1] - table[0]) / (2.0 * np.pi)
-        self.winding = 2.0 * np.pi * np.round(turns) if periodic else 0.0
-
-    def __call__(self, s, raw):
-        s = np.asarray(s, dtype=float)
-        if self.periodic:
-            span = self.hi - self.lo
-            laps = np.floor((s - self.lo) / span)
-            tau = s - laps * span
-        else:
-            laps, tau = 0.0, np.clip(s, self.lo, self.hi)
-        j = np.clip(np.rint((tau - self.lo) / self.step).astype(int), 0, len(self.table) - 1)
-        base = self.table[j]
-        return base + wrap_angle(raw - base) + laps * self.winding
+_STILL = STILL  # m/s: below this speed the heading comes from the acceleration's direction
 
 
 class PathReference:
@@ -73,8 +48,18 @@ class PathReference:
 
     Subclasses implement ``_derivatives(t) -> (p, pdot, pddot, pdddot)``, each a pair (x, y)
     of arrays shaped like t, in the local frame, and set ``self._headings`` (a
-    :class:`HeadingTable` over t).
+    :class:`HeadingTable` over t, with ``cusps=self._cusps`` if the curve may stop).
+    ``_taylor(t)``, more derivatives, is used only near a stop.
     """
+
+    #: Whether the curve may stop (speed 0); False only for shapes proven never to.
+    can_stop = True
+    #: Half-width (s) of the window about a stop where the Taylor series replace omega's
+    #: formulas (:func:`~.stops.stop_series`): by default 1e-4 s, for a curve on a time
+    #: scale of about 1 s; the built-in shapes scale it with their period.
+    _stop_window = 1e-4
+    #: Speed (m/s) at or below which a speed minimum is a stop; set by the heading table.
+    _stop_tol = STILL
 
     def __init__(self, *, center=(0.0, 0.0), rotation: float = 0.0,
                  direction: str = "forward"):
@@ -96,19 +81,65 @@ class PathReference:
         _, d1, d2, _ = self._derivatives(t)
         return _tangent(d1, d2)
 
+    def _taylor(self, t):
+        """Time derivatives (pdot, pddot, ...) at t, pairs (x, y), for the series about a stop:
+        by default the first three, and the fourth and fifth by central differences (step
+        1e-4 s) of the third."""
+        h = 1e-4
+        _, d1, d2, (cx, cy) = self._derivatives(t)
+        _, _, _, (ax, ay) = self._derivatives(t + h)
+        _, _, _, (bx, by) = self._derivatives(t - h)
+        return [d1, d2, (cx, cy), ((ax - bx) / (2.0 * h), (ay - by) / (2.0 * h)),
+                ((ax - 2.0 * cx + bx) / (h * h), (ay - 2.0 * cy + by) / (h * h))]
+
+    def _cusps(self, grid):
+        """The curve's stops on a grid, for the heading table (see :func:`.stops.find_cusps`)."""
+        k, still, axis, self._stop_tol = find_cusps(self._derivatives, grid)
+        return k, still, axis
+
     def breakpoints(self, t0: float, t1: float) -> np.ndarray:
-        """Smooth curves have none."""
+        """Smooth curves have none (their state is smooth through a stop, see evaluate)."""
         return np.empty(0)
 
     # -- evaluation -----------------------------------------------------------------------------
     def evaluate(self, t, side: str = "right") -> LeaderState:
-        """The leader's pose, velocities and rates at times t (s); exact for smooth curves."""
+        """The leader's pose, velocities and rates at times t (s); exact for smooth curves.
+
+        Where the curve stops with a nonzero acceleration (a cusp: pdot ~ pddot tau), the
+        leader keeps its heading, the axis of the motion, and its direction changes: past
+        the stop it drives backward (v < 0), so v, theta and their rates stay smooth.  At
+        the stop omega, vdot and omegadot are their limits, the same from both sides, and
+        near it they come from series (:func:`.stops.stop_series`).  ``side`` changes
+        nothing: the state of a smooth curve is continuous.
+        """
         t = np.asarray(t, dtype=float)
         (x, y), d1, d2, d3 = self._derivatives(t)
         raw = _tangent(d1, d2)
-        theta = self._headings(t, raw)
         v, w, vd, wd = _rates(d1, d2, d3)
+        if self.can_stop:
+            raw, vd, w, wd = self._near_stops(t, d2, v, (raw, vd, w, wd))
+        theta, sign = self._headings.branch(t, raw)
+        if self._headings.axial:
+            v, vd = sign * v, sign * vd
         return place(x, y, theta, v, w, vd, wd, self.center, self.rotation, self.direction)
+
+    def _near_stops(self, t, d2, speed, values):
+        """(raw heading, d|v|/dt, omega, omegadot) with the Taylor series about a stop where
+        the speed is within ``_stop_window`` s of it and the stop is a true one."""
+        acc = np.hypot(*d2)
+        near = np.array((speed <= np.maximum(self._stop_window * acc, _STILL)) & (acc > 0.0))
+        if not np.any(near):
+            return values
+        *series, residual = stop_series(self._taylor(np.broadcast_to(t, near.shape)[near]))
+        ok = residual <= self._stop_tol
+        sel = near.copy()
+        sel[near] = ok
+        out = []
+        for full, part in zip(values, series, strict=True):
+            full = np.array(np.broadcast_to(full, near.shape), dtype=float)
+            full[sel] = part[ok]
+            out.append(full)
+        return tuple(out)
 
 
 def _tangent(d1, d2):
@@ -119,7 +150,9 @@ def _tangent(d1, d2):
 
 
 def _rates(d1, d2, d3):
-    """(v, omega, vdot, omegadot) from the first three time derivatives of the path."""
+    """(|v|, omega, vdot, omegadot) from the first three time derivatives of the path, by the
+    formulas of the module docstring; omega = omegadot = 0 where it stands still (the stops
+    are then handled by :meth:`PathReference._near_stops`)."""
     (dx, dy), (ddx, ddy), (d3x, d3y) = d1, d2, d3
     speed2 = dx * dx + dy * dy
     speed = np.sqrt(speed2)
@@ -158,8 +191,17 @@ class _JetPath(PathReference):
         dx, dy = x.derivatives(), y.derivatives()
         return (dx[0], dy[0]), (dx[1], dy[1]), (dx[2], dy[2]), (dx[3], dy[3])
 
+    def _taylor(self, t):
+        x, y = self._curve(Jet.variable(t, order=5))
+        return list(zip(x.derivatives()[1:], y.derivatives()[1:], strict=True))
+
+    @property
+    def _stop_window(self) -> float:
+        return 1e-3 * self.period / (2.0 * np.pi)
+
     def _setup_headings(self):
-        self._headings = HeadingTable(self._raw_heading, 0.0, self.period, periodic=True)
+        self._headings = HeadingTable(self._raw_heading, 0.0, self.period, periodic=True,
+                                      cusps=self._cusps if self.can_stop else None)
 
 
 def _positive(name, value):
@@ -172,6 +214,8 @@ def _positive(name, value):
 class Circle(_JetPath):
     """Circle of ``radius`` (m) about the origin, one lap per ``period`` (s), starting at polar
     angle ``phase`` (rad); counter-clockwise unless ``clockwise``.  Speed 2 pi radius/period."""
+
+    can_stop = False
 
     def __init__(self, radius, period, phase=0.0, clockwise=False, **placement):
         super().__init__(**placement)
@@ -203,7 +247,10 @@ class Circle(_JetPath):
 class Lemniscate(_JetPath):
     """Figure-8 of half-width ``size`` (m), one loop per ``period`` (s), at parameter phase
     ``phase`` (rad).  ``kind="gerono"``: (a sin u, a sin u cos u); ``kind="bernoulli"``:
-    (a cos u, a sin u cos u)/(1 + sin^2 u); with u = 2 pi t/period + phase."""
+    (a cos u, a sin u cos u)/(1 + sin^2 u); with u = 2 pi t/period + phase.  Never stops
+    (Gerono: pdot is along (cos u, cos 2u), never zero; Bernoulli: a regular curve)."""
+
+    can_stop = False
 
     KINDS = ("gerono", "bernoulli")
 
@@ -226,7 +273,10 @@ class Lemniscate(_JetPath):
 
 class Sinusoid(_JetPath):
     """A wave along x: x = wavelength t/period, y = amplitude sin(2 pi t/period + phase);
-    amplitude and wavelength in m, period in s (the time to cover one wavelength)."""
+    amplitude and wavelength in m, period in s (the time to cover one wavelength).  Never
+    stops: xdot = wavelength/period > 0."""
+
+    can_stop = False
 
     def __init__(self, amplitude, wavelength, period, phase=0.0, **placement):
         super().__init__(**placement)
@@ -242,7 +292,11 @@ class Sinusoid(_JetPath):
 
 class Lissajous(_JetPath):
     """x = A sin(a u + phase), y = B sin(b u), u = 2 pi t/period; amplitudes (A, B) in m,
-    frequencies (a, b) positive integers, so the curve closes after one period (s)."""
+    frequencies (a, b) positive integers, so the curve closes after one period (s).
+
+    It stops where cos(a u + phase) = cos(b u) = 0 at once, as for a = b, phase = 0 (a line
+    segment driven back and forth) or a, b odd and phase = 0: the leader then reverses there
+    (see :meth:`PathReference.evaluate`)."""
 
     def __init__(self, amplitudes, frequencies, period, phase=0.0, **placement):
         super().__init__(**placement)
@@ -256,6 +310,10 @@ class Lissajous(_JetPath):
         self.frequencies = tuple(int(f) for f in freqs)
         self.period, self.phase = _positive("period", period), float(phase)
         self._setup_headings()
+
+    @property
+    def _stop_window(self) -> float:
+        return 1e-3 * self.period / (2.0 * np.pi * max(self.frequencies))
 
     def _curve(self, t):
         u = t * (2.0 * np.pi / self.period)
@@ -275,8 +333,12 @@ class FunctionPath(PathReference):
     to about 1e-7.  Scale ``step`` with the path's time scale.
 
     ``period`` (s), if the path is periodic, lets headings be continuous for all t; otherwise
-    they are tabulated over [0, t_max] (s) and continuous there.
+    they are tabulated over [0, t_max] (s) and continuous there.  The continuous mode solves
+    with the bounded tolerances of :data:`~phalanx.feedback.FD_RTOL` for such references.
     """
+
+    #: Derivatives by finite differences (their rounding noise bounds the ODE tolerances).
+    finite_differences = True
 
     def __init__(self, fn, *, period=None, t_max: float = 1000.0, step: float = 2e-3,
                  **placement):
@@ -285,7 +347,12 @@ class FunctionPath(PathReference):
             raise ParameterError("expected a callable t -> (x, y)", "fn")
         self.fn, self.step = fn, _positive("step", step)
         hi = _positive("period", period) if period is not None else _positive("t_max", t_max)
-        self._headings = HeadingTable(self._raw_heading, 0.0, hi, periodic=period is not None)
+        self._headings = HeadingTable(self._raw_heading, 0.0, hi, periodic=period is not None,
+                                      cusps=self._cusps)
+
+    @property
+    def _stop_window(self) -> float:
+        return self.step  # there the series and the differences err alike, ~1e-6 rad/s
 
     def _xy(self, t):
         x, y = self.fn(t)
@@ -293,6 +360,17 @@ class FunctionPath(PathReference):
                 np.broadcast_to(np.asarray(y, dtype=float), np.shape(t)))
 
     def _derivatives(self, t):
-        x = central_differences(lambda tt: self._xy(tt)[0], t, self.step)
-        y = central_differences(lambda tt: self._xy(tt)[1], t, self.step)
+        x, y = central_differences_many(self._xy, t, self.step)
         return tuple(zip(x, y, strict=True))
+
+    def _taylor(self, t):
+        """pdot, pddot, pdddot by the differences of :meth:`_derivatives`, and the fourth
+        derivative by the 7-point central difference (-1, 12, -39, 56, -39, 12, -1)/(6 h^4);
+        used only near a stop, where rounding limits that one to about 1e-4 L per s^4 (L the
+        path's size) with the default step."""
+        _, d1, d2, d3 = self._derivatives(t)
+        h, w = self.step, (-1.0, 12.0, -39.0, 56.0, -39.0, 12.0, -1.0)
+        pts = [self._xy(t + k * h) for k in range(-3, 4)]
+        d4 = tuple(sum(c * p[i] for c, p in zip(w, pts, strict=True)) / (6.0 * h ** 4)
+                   for i in (0, 1))
+        return [d1, d2, d3, d4]

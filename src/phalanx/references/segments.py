@@ -87,8 +87,16 @@ class SegmentsReference:
             rel.append(tuple(float(c) for c in unicycle_step(*rel[-1], v, w, d)))
         self._rel = np.array(rel)  # (n_segments + 1, 3)
 
+    def _start_time(self, g):
+        """Absolute start time (s) of the g-th segment driven (g an integer array): with
+        g = k n + i (lap k, segment i of n), exactly the float ``k P + t_i`` that
+        :meth:`breakpoints` returns, so evaluating at a breakpoint finds its segment."""
+        lap, i = np.divmod(g, len(self._dur))
+        return lap * self.period + self._t0[i]
+
     def breakpoints(self, t0: float, t1: float) -> np.ndarray:
-        """Segment boundaries strictly inside (t0, t1), s."""
+        """Segment boundaries strictly inside (t0, t1), s: the start times ``k P + t_i`` of
+        every segment i of every lap k (``P`` the period) when repeating."""
         if self.repeat:
             laps = np.arange(max(0.0, np.floor(t0 / self.period)), np.ceil(t1 / self.period) + 1)
             b = (laps[:, None] * self.period + self._t0[None, :-1]).ravel()
@@ -97,6 +105,33 @@ class SegmentsReference:
         b = np.unique(b)
         return b[(b > t0) & (b < t1)]
 
+    def _locate_repeat(self, t, side):
+        """(lap, segment, time into it) of a repeated list at times t.
+
+        The segment is located against the absolute start times (:meth:`_start_time`), not
+        against the rounded remainder ``t - floor(t/P) P``: that remainder can land an ulp on
+        the wrong side of a segment start, and ``side`` would then pick the wrong segment.
+        The remainder only gives a first guess, off by at most one segment, which is then
+        corrected by comparing t with the exact start times of the guess and its successor.
+        """
+        n = len(self._dur)
+        lap = np.maximum(np.floor(t / self.period), 0.0)
+        tau = t - lap * self.period
+        g = lap.astype(np.int64) * n + np.searchsorted(self._t0[:-1], tau, side=side) - 1
+        for _ in range(4):  # one pass suffices unless segments are a few ulps long
+            lo, hi = self._start_time(np.maximum(g, 0)), self._start_time(np.maximum(g, 0) + 1)
+            if side == "right":  # lo <= t < hi
+                down, up = (lo > t) & (g >= 0), hi <= t
+            else:  # lo < t <= hi
+                down, up = (lo >= t) & (g >= 0), hi < t
+            if not (np.any(down) or np.any(up)):
+                break
+            g = g - down + up
+        g = np.maximum(g, 0)
+        s = np.maximum(t - self._start_time(g), 0.0)  # exact near the start (Sterbenz)
+        lap, seg = np.divmod(g, n)
+        return lap.astype(float), seg, s
+
     def evaluate(self, t, side: str = "right") -> LeaderState:
         """Pose, v, omega and their rates (zero: piecewise constant) at times ``t`` (s)."""
         if side not in ("left", "right"):
@@ -104,28 +139,17 @@ class SegmentsReference:
         t = np.asarray(t, dtype=float)
         n = len(self._dur)
         if self.repeat:
-            lap = np.floor(t / self.period)
-            tau = t - lap * self.period
-            if side == "left":  # at a lap boundary the left limit is the previous lap's end
-                at_start = (tau == 0.0) & (t > 0.0)
-                lap = np.where(at_start, lap - 1.0, lap)
-                tau = np.where(at_start, self.period, tau)
-            lap = np.maximum(lap, 0.0)
-            tau = np.where(t < 0.0, 0.0, tau)
+            lap, idx, s = self._locate_repeat(t, side)
+            v, w = self._v[idx], self._w[idx]
         else:
-            lap = np.zeros_like(t)
             tau = np.clip(t, 0.0, None)
-        # Index of the segment that holds tau; n means "after the end" (standing still).
-        idx = np.searchsorted(self._t0, tau, side=side) - 1
-        idx = np.clip(idx, 0, n)
-        moving = idx < n
-        if self.repeat:
-            moving = np.ones_like(moving)
-            idx = np.minimum(idx, n - 1)
-        seg = np.minimum(idx, n - 1)
-        s = np.where(moving, tau - self._t0[idx], 0.0)
-        v = np.where(moving, self._v[seg], 0.0)
-        w = np.where(moving, self._w[seg], 0.0)
+            # Index of the segment that holds tau; n means "after the end" (standing still).
+            idx = np.clip(np.searchsorted(self._t0, tau, side=side) - 1, 0, n)
+            moving = idx < n
+            seg = np.minimum(idx, n - 1)
+            s = np.where(moving, tau - self._t0[idx], 0.0)
+            v = np.where(moving, self._v[seg], 0.0)
+            w = np.where(moving, self._w[seg], 0.0)
         base = self._rel[idx]
         rel = unicycle_step(base[..., 0], base[..., 1], base[..., 2], v, w, s)
         if self.repeat:

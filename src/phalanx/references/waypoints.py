@@ -11,7 +11,9 @@ and theta is the tangent's heading (defined even at rest, so a trapezoidal start
 heading jump).  Arc length is computed by 8-point Gauss-Legendre quadrature on a fine grid, and
 inverted by Newton's method, both to about 1e-13 m.  After the end of the path the leader
 stands still at its last point.  Breakpoints (where the spline's third derivative or the
-profile's acceleration jump) are reported for ODE restarts.
+profile's acceleration jump) are reported for ODE restarts, and ``side`` gives the one-sided
+limits there: the spline piece and the profile phase that end at the breakpoint ("left") or
+start there ("right"), located by time.
 """
 
 from __future__ import annotations
@@ -94,6 +96,13 @@ class WaypointsReference:
         self.length = float(self._sgrid[-1])  # one lap, m
         self.total_length = self.length * self.laps
         self._profile_times()
+        # Knot passing times over all laps (the spline's third derivative jumps there): they
+        # decide which polynomial piece gives a one-sided limit, consistently with breakpoints.
+        n_pieces = len(self._knots) - 1
+        knot_s = (self._sgrid[::_SUB][None, :-1]
+                  + self.length * np.arange(self.laps)[:, None]).ravel()
+        self._knot_t = self._time_at(np.append(knot_s, self.total_length))
+        self._n_pieces = n_pieces
         self._headings = HeadingTable(self._raw_heading, 0.0, self._knots[-1],
                                       periodic=self.closed)
 
@@ -115,6 +124,19 @@ class WaypointsReference:
             speed = np.hypot(*np.moveaxis(self._d[0](u), -1, 0))
             u = np.clip(u - (self._arc(u) - s) / speed, 0.0, self._knots[-1])
         return u
+
+    def _pieces(self, t, side):
+        """(lap, piece) driven at times t: the piece that ends at a knot for ``side="left"``,
+        the one that starts there for ``"right"``, located by the knot passing times."""
+        g = np.searchsorted(self._knot_t, t, side=side) - 1
+        g = np.clip(g, 0, self.laps * self._n_pieces - 1)
+        return np.divmod(g, self._n_pieces)
+
+    def _third(self, j):
+        """Third u-derivative of p on piece j (shaped like j, pairs (x, y)): constant on a
+        piece, 6 times its cubic coefficient.  Taken from the piece chosen by time, so that
+        at a knot each side gets its own piece (a PPoly evaluation takes the right one)."""
+        return np.moveaxis(6.0 * self._spline.c[0, j], -1, 0)
 
     def _raw_heading(self, u):
         dx, dy = np.moveaxis(self._d[0](u), -1, 0)
@@ -177,8 +199,7 @@ class WaypointsReference:
     # -- reference API ------------------------------------------------------------------------
     def breakpoints(self, t0: float, t1: float) -> np.ndarray:
         """Knot passing times (the spline's third derivative jumps) and profile phase ends."""
-        knot_s = (self._sgrid[::_SUB][None, :] + self.length * np.arange(self.laps)[:, None])
-        times = np.concatenate([self._time_at(knot_s.ravel()), self._phase_t])
+        times = np.concatenate([self._knot_t, self._phase_t])
         times = np.unique(times)
         return times[(times > t0) & (times < t1)]
 
@@ -188,10 +209,11 @@ class WaypointsReference:
             raise ParameterError(f"expected 'left' or 'right', got {side!r}", "side")
         t = np.asarray(t, dtype=float)
         s, sd, sdd = self._time_law(t, side)
-        lap = np.minimum(np.floor(s / self.length), self.laps - 1)
-        u = self._param(s - lap * self.length)
+        lap, piece = self._pieces(t, side)
+        u = self._param(np.clip(s - lap * self.length, 0.0, self.length))
         (x, y) = np.moveaxis(self._spline(u), -1, 0)
-        d1, d2, d3 = (np.moveaxis(d(u), -1, 0) for d in self._d)
+        d1, d2 = (np.moveaxis(d(u), -1, 0) for d in self._d[:2])  # continuous at knots
+        d3 = self._third(piece)
         n2 = d1[0] ** 2 + d1[1] ** 2
         n = np.sqrt(n2)
         cross1 = d1[0] * d2[1] - d1[1] * d2[0]
