@@ -312,6 +312,34 @@ def test_stopping_lissajous_heading_is_continuous_and_matches_the_velocity(freqs
     assert np.min(s.v) < 0  # it does reverse
 
 
+def test_a_formation_tracks_through_a_stop_in_continuous_mode(monkeypatch):
+    """Robots that start on their virtual robots stay on them (to the solver's accuracy)
+    while the leader stops and reverses at t = 5 s, and the solver takes no tiny steps there
+    (the leader's state is smooth through the stop, with no jump at the series' window)."""
+    import scipy.integrate
+
+    from phalanx.scenarios.paths import PathSpec
+
+    calls = []
+    real = scipy.integrate.solve_ivp
+
+    def counting(*args, **kwargs):
+        sol = real(*args, **kwargs)
+        calls.append(sol.nfev)
+        return sol
+
+    monkeypatch.setattr(scipy.integrate, "solve_ivp", counting)
+    lead = PathSpec("lissajous", {"amplitudes": [A, B], "frequencies": [1, 3], "period": 20.0})
+    robots = (RobotSpec("a", (0.0, 0.0)), RobotSpec("b", (-0.3, 0.2)),
+              RobotSpec("c", (0.2, -0.2)))
+    s = Scenario(simulation=SimulationConfig(t_end=7.0, dt=0.05, mode="continuous"),
+                 leader=lead, robots=robots)
+    r = phalanx.simulate(s)
+    assert np.min(r.leader["v"]) < 0 < np.max(r.leader["v"])  # it did reverse
+    assert np.max(np.hypot(r.data["e_x"], r.data["e_y"])) < 1e-9
+    assert sum(calls) < 10_000  # about 2400; a step in the state makes it tens of thousands
+
+
 @pytest.mark.parametrize("make", [
     lambda: Circle(1.3, 7.0), lambda: Lemniscate(1.0, 30.0),
     lambda: Lemniscate(2.0, 11.0, kind="bernoulli", phase=0.3),

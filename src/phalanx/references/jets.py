@@ -1,7 +1,7 @@
 """Truncated Taylor series ("jets") for exact derivatives of closed-form paths.
 
 A :class:`Jet` holds the Taylor coefficients c_0..c_K of f(t + h) = sum c_k h^k, each an
-array (K = :data:`ORDER` = 3 by default; 5 near a stop of a path, see :mod:`.stops`).
+array (K = :data:`ORDER` = 3 by default; 10 near a stop of a path, see :mod:`.stops`).
 Arithmetic and sin/cos follow the standard Taylor-mode recurrences, so a path written once as
 a formula in t yields its exact derivatives up to the K-th (``f^(k) = k! c_k``), to rounding
 error, with no finite differences.

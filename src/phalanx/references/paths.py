@@ -41,6 +41,11 @@ __all__ = ["PathReference", "Circle", "Lemniscate", "Sinusoid", "Lissajous", "Fu
 
 DIRECTIONS = ("forward", "reverse")
 _STILL = STILL  # m/s: below this speed the heading comes from the acceleration's direction
+#: Near a stop of a built-in shape: the jets' order, and the window's half-width as a fraction
+#: of the shape's time scale (period/(2 pi), over the larger frequency for a Lissajous curve).
+#: The series converge fast there, so formulas and series agree to rounding at the window's
+#: edge and the ODE solver sees no step in the state.
+JET_ORDER, JET_WINDOW = 10, 0.1
 
 
 class PathReference:
@@ -192,12 +197,12 @@ class _JetPath(PathReference):
         return (dx[0], dy[0]), (dx[1], dy[1]), (dx[2], dy[2]), (dx[3], dy[3])
 
     def _taylor(self, t):
-        x, y = self._curve(Jet.variable(t, order=5))
+        x, y = self._curve(Jet.variable(t, order=JET_ORDER))
         return list(zip(x.derivatives()[1:], y.derivatives()[1:], strict=True))
 
     @property
     def _stop_window(self) -> float:
-        return 1e-3 * self.period / (2.0 * np.pi)
+        return JET_WINDOW * self.period / (2.0 * np.pi)
 
     def _setup_headings(self):
         self._headings = HeadingTable(self._raw_heading, 0.0, self.period, periodic=True,
@@ -313,7 +318,7 @@ class Lissajous(_JetPath):
 
     @property
     def _stop_window(self) -> float:
-        return 1e-3 * self.period / (2.0 * np.pi * max(self.frequencies))
+        return JET_WINDOW * self.period / (2.0 * np.pi * max(self.frequencies))
 
     def _curve(self, t):
         u = t * (2.0 * np.pi / self.period)

@@ -166,14 +166,15 @@ def stop_series(ders):
     with no division by the vanishing speed: at the stop (m, m', m'') = (a, b/2, c/3), with
     a, b, c the second, third and fourth derivatives there, so omega -> (a x b)/(2|a|^2) and
     omegadot -> (a x c)/(3|a|^2) - (a x b)(a . b)/(2|a|^4).  tau solves pdot = tau m(tau)
-    (four fixed-point steps from pdot . pddot/|pddot|^2).  Returns ``(raw, speed_rate, omega,
-    omega_dot, residual)``: the velocity's heading (that of sign(tau) m; +m at the stop),
+    (20 fixed-point steps from pdot . pddot/|pddot|^2, each gaining a factor of about tau/T,
+    T the curve's time scale).  Returns ``(raw, speed_rate, omega, omega_dot, residual)``:
+    the velocity's heading (that of sign(tau) m; +m at the stop),
     d|pdot|/dt = sign(tau) (|m| + tau m . m'/|m|), and |pdot - tau m|, the speed that the
     series does not explain (about 0 at a true stop).
     """
     d1 = ders[0]
     tau = _dot(d1, ders[1]) / _dot(ders[1], ders[1])
-    for _ in range(4):
+    for _ in range(20):
         m = _m(ders, 0, tau)
         tau = _dot(d1, m) / _dot(m, m)
     m, m1, m2 = (_m(ders, j, tau) for j in (0, 1, 2))
