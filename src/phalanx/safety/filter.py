@@ -1,0 +1,203 @@
+"""The CBF safety filter: the commands closest to the nominal ones that keep every barrier.
+
+It runs after the tracking law and the saturation (3) on the commands of every robot.  Where
+the nominal commands already satisfy every row (barriers and limits), it returns them
+unchanged, bit for bit.  See :mod:`phalanx.safety.barriers` for the barriers and
+:mod:`phalanx.safety.qp` for the programs; docs/safety.md gives the maths and its sources.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .barriers import Rows, barrier_rows
+from .qp import TOL, redundant, solve_small, solve_sparse
+
+__all__ = ["FilterOutput", "SafetyFilter", "limit_rows"]
+
+
+class FilterOutput(NamedTuple):
+    """One filtered step: commands (N,) each, which robots' commands changed, which robots'
+    QPs were infeasible (their fallback used: see :func:`~phalanx.safety.qp.solve_small`),
+    and the smallest barrier value of the step (m^2 for distances, m for walls; inf if none)."""
+
+    v: np.ndarray
+    omega: np.ndarray
+    changed: np.ndarray
+    infeasible: np.ndarray
+    h_min: float
+
+
+def limit_rows(v_max, omega_max, wheel=None):
+    """The limits as rows ``a . u <= b`` per robot: (N, K, 2) and (N, K) with K = 4 (+4 for
+    the wheels); infinite limits give rows that always hold.  ``wheel``: (axle length m,
+    wheel radius m, wheel speed limit rad/s), each broadcastable to (N,), or None."""
+    v_max = np.asarray(v_max, dtype=float)
+    omega_max = np.asarray(omega_max, dtype=float)
+    n = v_max.shape[0]
+    base = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+    a = [np.broadcast_to(base, (n, 4, 2))]
+    b = [np.stack([v_max, v_max, omega_max, omega_max], -1)]
+    if wheel is not None:
+        axle, radius, speed = (np.broadcast_to(np.asarray(c, dtype=float), (n,))
+                               for c in wheel)
+        half = 0.5 * axle
+        rows = np.stack([np.stack([np.ones(n), half], -1), np.stack([-np.ones(n), -half], -1),
+                         np.stack([np.ones(n), -half], -1), np.stack([-np.ones(n), half], -1)],
+                        1)
+        a.append(rows)
+        b.append(np.broadcast_to((radius * speed)[:, None], (n, 4)))
+    return np.concatenate(a, 1), np.concatenate(b, 1)
+
+
+class SafetyFilter:
+    """The safety filter of a world (:class:`~phalanx.safety.world.World`) with settings
+    ``params`` (:class:`~phalanx.safety.world.SafetyParams`).
+
+    Call it with poses and nominal commands, each (N,), and per-robot limits; it keeps a
+    warm start for the centralized QP and counts what it did (``steps``, ``changed_steps``
+    per robot, ``infeasible_steps``, the smallest barrier value and when)."""
+
+    def __init__(self, world, params, wheel=None):
+        self.world, self.params, self.wheel = world, params, wheel
+        self._warm = None
+        self.steps = 0
+        self.changed_steps = None
+        self.change_sum = None
+        self.infeasible_steps = 0
+        self.h_min = np.inf
+        self.h_min_time = None
+
+    def _distance(self, i, j):
+        if self.params.distance is not None:
+            return np.full(len(i), float(self.params.distance))
+        r = np.asarray(self.world.radius, dtype=float)
+        return r[i] + r[j]
+
+    def rows(self, x, y, theta) -> Rows:
+        """The barrier rows at these poses."""
+        return barrier_rows(np.asarray(x, float), np.asarray(y, float),
+                            np.asarray(theta, float), self.world, self.params, self._distance)
+
+    def __call__(self, x, y, theta, v, omega, v_max, omega_max, t=None) -> FilterOutput:
+        x, y, theta = (np.asarray(a, dtype=float) for a in (x, y, theta))
+        v0, w0 = np.asarray(v, dtype=float), np.asarray(omega, dtype=float)
+        n = len(x)
+        v_max = np.broadcast_to(np.asarray(v_max, dtype=float), (n,))
+        omega_max = np.broadcast_to(np.asarray(omega_max, dtype=float), (n,))
+        rows = self.rows(x, y, theta)
+        u0 = np.stack([v0, w0], -1)
+        la, lb = limit_rows(v_max, omega_max, self.wheel)
+        h_all = np.concatenate([rows.h_pair, rows.h])
+        h_min = float(h_all.min()) if len(h_all) else np.inf
+        # Is the nominal command safe?  Then it is returned unchanged.
+        pair_lhs = np.sum(rows.a_i * u0[rows.i], -1) + np.sum(rows.a_j * u0[rows.j], -1)
+        single_lhs = np.sum(rows.a * u0[rows.k], -1)
+        limit_lhs = np.sum(la * u0[:, None, :], -1)
+        ok = (np.all(pair_lhs <= rows.b_pair) and np.all(single_lhs <= rows.b)
+              and np.all(limit_lhs <= lb))
+        if self.params.mode == "decentralized":
+            ok = ok and np.all(np.sum(rows.a_i * u0[rows.i], -1) <= 0.5 * rows.b_pair) \
+                and np.all(np.sum(rows.a_j * u0[rows.j], -1) <= 0.5 * rows.b_pair)
+        if ok:
+            out = FilterOutput(v0, w0, np.zeros(n, bool), np.zeros(n, bool), h_min)
+        elif self.params.mode == "decentralized":
+            out = self._decentralized(u0, rows, la, lb, v_max, omega_max, h_min)
+        else:
+            out = self._centralized(u0, rows, la, lb, v_max, omega_max, h_min)
+        self._record(out, u0, t)
+        return out
+
+    def _weights(self, n):
+        return np.broadcast_to(np.array([1.0, self.params.lookahead ** 2]), (n, 2))
+
+    def _decentralized(self, u0, rows, la, lb, v_max, omega_max, h_min) -> FilterOutput:
+        n = len(u0)
+        # each robot's own rows: its half of every pair, its obstacles and walls, its limits
+        own_k = np.concatenate([rows.i, rows.j, rows.k])
+        own_a = np.concatenate([rows.a_i, rows.a_j, rows.a])
+        own_b = np.concatenate([0.5 * rows.b_pair, 0.5 * rows.b_pair, rows.b])
+        lo = np.stack([-v_max, -omega_max], -1)
+        hi = np.stack([v_max, omega_max], -1)
+        finite = np.all(np.isfinite(lo[own_k]) & np.isfinite(hi[own_k]), -1)
+        keep = ~(finite & redundant(own_a, own_b, lo[own_k], hi[own_k]))
+        own_k, own_a, own_b = own_k[keep], own_a[keep], own_b[keep]
+        # robots whose own rows the nominal command violates: only those are solved
+        bad_row = np.sum(own_a * u0[own_k], -1) > own_b
+        bad = np.zeros(n, bool)
+        bad[own_k[bad_row]] = True
+        bad |= np.any(np.sum(la * u0[:, None, :], -1) > lb, -1)
+        v, w = u0[:, 0].copy(), u0[:, 1].copy()
+        infeasible = np.zeros(n, bool)
+        robots = np.flatnonzero(bad)
+        if len(robots):
+            sel = np.isin(own_k, robots)
+            k, a, b = own_k[sel], own_a[sel], own_b[sel]
+            local = np.searchsorted(robots, k)
+            order = np.argsort(local, kind="stable")
+            local, a, b = local[order], a[order], b[order]
+            counts = np.bincount(local, minlength=len(robots))
+            slot = np.arange(len(local)) - np.repeat(np.cumsum(counts) - counts, counts)
+            kmax = int(counts.max()) if len(counts) else 0
+            nl = la.shape[1]
+            big_a = np.zeros((len(robots), kmax + nl, 2))
+            big_b = np.ones((len(robots), kmax + nl))
+            valid = np.zeros((len(robots), kmax + nl), bool)
+            big_a[local, slot] = a
+            big_b[local, slot] = b
+            valid[local, slot] = True
+            big_a[:, kmax:] = la[robots]
+            big_b[:, kmax:] = lb[robots]
+            valid[:, kmax:] = np.isfinite(lb[robots])
+            big_b = np.where(valid, big_b, 1.0)
+            u, feas = solve_small(u0[robots], self._weights(len(robots)), big_a, big_b, valid)
+            v[robots], w[robots] = u[:, 0], u[:, 1]
+            infeasible[robots] = ~feas
+        changed = (v != u0[:, 0]) | (w != u0[:, 1])
+        return FilterOutput(v, w, changed, infeasible, h_min)
+
+    def _centralized(self, u0, rows, la, lb, v_max, omega_max, h_min) -> FilterOutput:
+        n = len(u0)
+        big = 1e6
+        lo = np.stack([-np.minimum(v_max, big), -np.minimum(omega_max, big)], -1)
+        hi = -lo
+        extra_k, extra_a, extra_b = [], [], []
+        if la.shape[1] > 4:  # the wheel rows, as single rows
+            for c in range(4, la.shape[1]):
+                extra_k.append(np.arange(n))
+                extra_a.append(la[:, c])
+                extra_b.append(lb[:, c])
+        if extra_k:
+            rows = rows._replace(k=np.concatenate([rows.k, *extra_k]),
+                                 a=np.concatenate([rows.a, *extra_a]),
+                                 b=np.concatenate([rows.b, *extra_b]),
+                                 h=np.concatenate([rows.h, np.full(n * len(extra_k), np.inf)]),
+                                 kind=np.concatenate([rows.kind,
+                                                      np.full(n * len(extra_k), 2)]))
+        u, status = solve_sparse(u0, self._weights(n), rows, lo, hi, warm=self._warm)
+        infeasible = np.zeros(n, bool)
+        if status != "solved":  # fall back to each robot's own exact QP (documented)
+            dec = self._decentralized(u0, rows, la, lb, v_max, omega_max, h_min)
+            u = np.stack([dec.v, dec.omega], -1)
+            infeasible = np.ones(n, bool) if "infeasible" in status else dec.infeasible
+        self._warm = u
+        v, w = u[:, 0].copy(), u[:, 1].copy()
+        # rounding of the solver must not turn an untouched robot's command into a new one
+        same = np.all(np.abs(u - u0) <= TOL * (1.0 + np.abs(u0)), -1)
+        v[same], w[same] = u0[same, 0], u0[same, 1]
+        changed = ~same
+        return FilterOutput(v, w, changed, infeasible, h_min)
+
+    def _record(self, out: FilterOutput, u0, t):
+        n = len(u0)
+        if self.changed_steps is None:
+            self.changed_steps = np.zeros(n, dtype=np.int64)
+            self.change_sum = np.zeros(n)
+        self.steps += 1
+        self.changed_steps += out.changed
+        self.change_sum += np.hypot(out.v - u0[:, 0], out.omega - u0[:, 1])
+        self.infeasible_steps += int(np.any(out.infeasible))
+        if out.h_min < self.h_min:
+            self.h_min, self.h_min_time = out.h_min, t
