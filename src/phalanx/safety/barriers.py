@@ -23,7 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Rows", "lookahead_points", "barrier_rows", "polygon_distance"]
+__all__ = ["Rows", "lookahead_points", "barrier_rows", "polygon_distance", "reach"]
 
 
 class Rows(NamedTuple):
@@ -78,10 +78,23 @@ def polygon_distance(p, poly):
     return np.where(inside, -dist, dist), closest
 
 
-def barrier_rows(x, y, theta, world, params, distance) -> Rows:
+def reach(gamma: float, big_d: float, speed: float) -> float:
+    """The distance between two points ahead beyond which their barrier can never bind: with
+    point speeds at most ``speed`` each (m/s), ``dh/dt >= -4 speed |d|``, and that is
+    ``>= -gamma h = -gamma (|d|^2 - big_d^2)`` for every ``|d|`` at or beyond the positive
+    root of ``gamma r^2 - 4 speed r - gamma big_d^2``.  Infinite speed: infinite reach."""
+    if not np.isfinite(speed):
+        return np.inf
+    return (4.0 * speed + np.sqrt(16.0 * speed ** 2 + 4.0 * gamma ** 2 * big_d ** 2)) / (
+        2.0 * gamma)
+
+
+def barrier_rows(x, y, theta, world, params, distance, speed=np.inf) -> Rows:
     """The CBF constraints at poses (x, y, theta), each (N,): robot pairs within the sensing
     radius, obstacles and the arena.  ``distance(i, j)`` gives the least centre distance
-    (m) of the pairs with index arrays i, j."""
+    (m) of the pairs with index arrays i, j.  ``speed``: the largest speed of any robot's
+    point ahead that its limits allow (m/s); pairs and obstacles farther than :func:`reach`
+    are left out, exactly (their rows hold for every command within the limits)."""
     from scipy.spatial import cKDTree
 
     ahead, gamma = params.lookahead, params.gamma
@@ -89,7 +102,10 @@ def barrier_rows(x, y, theta, world, params, distance) -> Rows:
     radius = np.broadcast_to(np.asarray(world.radius, dtype=float), x.shape)
     # robot pairs
     tree = cKDTree(p)
-    pairs = tree.query_pairs(params.sensing_radius, output_type="ndarray")
+    self_pairs = np.arange(len(x))
+    d_max = float(distance(self_pairs, self_pairs).max()) if len(x) else 0.0  # >= any pair's
+    radius_pairs = min(params.sensing_radius, reach(gamma, d_max + 2.0 * ahead, speed))
+    pairs = tree.query_pairs(radius_pairs, output_type="ndarray")
     i, j = (pairs[:, 0], pairs[:, 1]) if len(pairs) else (np.zeros(0, int), np.zeros(0, int))
     d = p[i] - p[j]
     big_d = distance(i, j) + 2.0 * ahead
@@ -102,8 +118,9 @@ def barrier_rows(x, y, theta, world, params, distance) -> Rows:
     centres, radii = world.circle_arrays
     if len(radii):
         ctree = cKDTree(centres)
-        reach = params.sensing_radius + float(radii.max())
-        near = ctree.query_ball_point(p, reach)
+        rho_max = float(radii.max() + radius.max()) + params.margin + ahead
+        far = min(params.sensing_radius + float(radii.max()), reach(gamma, rho_max, 0.5 * speed))
+        near = ctree.query_ball_point(p, far)
         k = np.repeat(np.arange(len(x)), [len(n) for n in near])
         if len(k):
             c = np.concatenate([np.asarray(n, dtype=int) for n in near])
@@ -114,9 +131,11 @@ def barrier_rows(x, y, theta, world, params, distance) -> Rows:
             rows_h.append(np.sum(dd * dd, -1) - rho ** 2)
             rows_kind.append(np.zeros(len(k), int))
     # polygons
+    rho_poly = float(radius.max()) + params.margin + ahead if len(x) else 0.0
+    poly_far = min(params.sensing_radius, reach(gamma, rho_poly, 0.5 * speed))
     for poly in world.polygons:
         s, q = polygon_distance(p, poly.array)
-        near = np.flatnonzero(s < params.sensing_radius)
+        near = np.flatnonzero(s < poly_far)
         if len(near):
             rho = radius[near] + params.margin + ahead
             sign = np.where(s[near] >= 0.0, 1.0, -1.0)

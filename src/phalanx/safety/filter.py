@@ -76,10 +76,13 @@ class SafetyFilter:
         r = np.asarray(self.world.radius, dtype=float)
         return r[i] + r[j]
 
-    def rows(self, x, y, theta) -> Rows:
-        """The barrier rows at these poses."""
+    def rows(self, x, y, theta, v_max=np.inf, omega_max=np.inf) -> Rows:
+        """The barrier rows at these poses (those that can bind for commands within the
+        limits ``v_max``, ``omega_max``; all within the sensing radius for no limits)."""
+        speed = float(np.max(np.hypot(v_max, self.params.lookahead * np.asarray(omega_max))))
         return barrier_rows(np.asarray(x, float), np.asarray(y, float),
-                            np.asarray(theta, float), self.world, self.params, self._distance)
+                            np.asarray(theta, float), self.world, self.params, self._distance,
+                            speed=speed)
 
     def __call__(self, x, y, theta, v, omega, v_max, omega_max, t=None) -> FilterOutput:
         x, y, theta = (np.asarray(a, dtype=float) for a in (x, y, theta))
@@ -87,7 +90,7 @@ class SafetyFilter:
         n = len(x)
         v_max = np.broadcast_to(np.asarray(v_max, dtype=float), (n,))
         omega_max = np.broadcast_to(np.asarray(omega_max, dtype=float), (n,))
-        rows = self.rows(x, y, theta)
+        rows = self.rows(x, y, theta, v_max, omega_max)
         u0 = np.stack([v0, w0], -1)
         la, lb = limit_rows(v_max, omega_max, self.wheel)
         h_all = np.concatenate([rows.h_pair, rows.h])

@@ -85,10 +85,10 @@ def solve_sparse(u0, w, rows, lo, hi, warm=None, eps=1e-9):
     try:
         import osqp
     except ImportError as exc:
-        from ..errors import ParameterError
+        from ..errors import ParameterError, install_hint
 
-        raise ParameterError("the centralized safety filter needs OSQP: pip install "
-                             "'phalanx[safety]'", "safety.mode") from exc
+        raise ParameterError("the centralized safety filter needs OSQP: "
+                             f"{install_hint('safety')}", "safety.mode") from exc
     import scipy.sparse as sp
 
     n = len(u0)
