@@ -87,5 +87,7 @@ def test_animate_usage_errors(run_dir, capsys, monkeypatch):
         assert err.count("\n") == 1 and match in err
     monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)
     assert main(["animate", str(run_dir), "--out", str(run_dir / "b.mp4")]) == 2
-    assert "pip install 'phalanx[video]'" in capsys.readouterr().err
+    from phalanx.errors import install_hint
+
+    assert install_hint("video") in capsys.readouterr().err
     assert not (run_dir / "b.mp4").exists()

@@ -42,8 +42,8 @@ def test_run_paper_writes_exact_columns_and_seven_pngs(paper_run):
     with open(paper_run / "trajectory.csv", newline="") as fh:
         rows = list(csv.reader(fh))
     assert rows[0] == COLUMNS
-    pngs = sorted(p.name for p in paper_run.glob("*.png"))
-    assert len(pngs) == 7
+    pngs = sorted(p.name for p in paper_run.glob("fig*.png"))
+    assert len(pngs) == 7 and (paper_run / "errors.png").is_file()
     assert pngs[0].startswith("fig2_") and pngs[-1].startswith("fig8_")
     # One row per robot per recorded time, robots named as in the scenario, SI values.
     names = [r[1] for r in rows[1:]]

@@ -142,11 +142,22 @@ def test_cli_compare(runs, tmp_path, monkeypatch, capsys):
     assert stdout.splitlines()[0].split() == ["metric", "unit", "zoh", "continuous"]
     assert f"wrote {out / 'compare_paths.png'}, {out / 'compare_paths.svg'}" in stdout
     assert (out / "compare_paths.png").is_file() and (out / "compare_paths.svg").is_file()
-    # Default: the current folder.
+    assert (out / ".phalanx-output").is_file() and "metric" in (out / "compare.txt").read_text()
+    # Default: a folder under out/, named after the runs; never the current folder.
     monkeypatch.chdir(tmp_path)
     assert main(["compare", str(runs[0]), str(runs[1])]) == 0
-    assert (tmp_path / "compare_paths.png").is_file()
+    assert not (tmp_path / "compare_paths.png").exists()
+    made = list((tmp_path / "out").glob("compare-*/compare_paths.png"))
+    assert len(made) == 1 and "zoh" in made[0].parent.name
     capsys.readouterr()
+    # A folder of the user's own is not replaced.
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep")
+    assert main(["compare", str(runs[0]), str(runs[1]), "--out", str(mine)]) == 2
+    assert "not a phalanx output folder" in capsys.readouterr().err
+    assert (mine / "notes.txt").read_text() == "keep"
+    (tmp_path / "compare_paths.png").write_bytes(b"a file, not a folder")
     # Bad input: one line on stderr, exit code 2, nothing written.
     for argv, message in ((["compare", str(runs[0])], "at least two run folders"),
                           (["compare", str(runs[0]), str(tmp_path / "nope")],

@@ -116,9 +116,12 @@ def test_mcap_matches_the_csv(run_dir, csv_rows):
     lead = [d for _, _, d in by_topic["/virtual_leader/pose"]]
     assert np.array_equal([p.pose.position.x for p in lead], leader[:, 1])
     assert np.array_equal([p.pose.position.y for p in lead], leader[:, 2])
-    n_topics = 5 * len(names) + 3
+    # Per robot 7 topics; the virtual leader's 2, /tf, /tf_static, /markers.
+    n_topics = 7 * len(names) + 5
     assert len(by_topic) == n_topics
-    assert len(msgs) == (3 * len(names) + 2) * T + 2 * len(names) + 1
+    # Every sample: 5 per robot, the virtual leader's pose, /tf, /markers; once: the paths
+    # (2 per robot and the virtual leader's) and /tf_static.
+    assert len(msgs) == (5 * len(names) + 3) * T + 2 * len(names) + 2
 
 
 def test_mcap_topic_names_are_ros_tokens():
@@ -171,6 +174,8 @@ def test_missing_extras_name_the_install_command(run_dir, monkeypatch, capsys):
     for mod in ("mcap", "mcap.writer", "pyarrow", "pyarrow.parquet"):
         monkeypatch.setitem(sys.modules, mod, None)
     assert main(["export", str(run_dir), "--mcap"]) == 2
-    assert "pip install 'phalanx[mcap]'" in capsys.readouterr().err
+    from phalanx.errors import install_hint
+
+    assert install_hint("mcap") in capsys.readouterr().err
     assert main(["export", str(run_dir), "--format", "parquet"]) == 2
-    assert "pip install 'phalanx[parquet]'" in capsys.readouterr().err
+    assert install_hint("parquet") in capsys.readouterr().err

@@ -284,7 +284,9 @@ def test_shape_error_one_robot_moved():
 def test_paper_run_structure_and_bounds(paper_zoh):
     m = compute_metrics(paper_zoh)
     json.dumps(m, allow_nan=False)
-    assert set(m) == {"settings", "units", "robots", "formation", "lyapunov"}
+    assert set(m) == {"settings", "units", "robots", "formation", "lyapunov", "recorded",
+                      "lyapunov_check"}
+    assert m["recorded"] == "history"
     assert list(m["robots"]) == list(paper_zoh.names)
     for rob in m["robots"].values():
         assert set(rob) == set(M.ROBOT_METRICS)
@@ -311,7 +313,7 @@ def test_format_metrics_three_robots(paper_zoh):
     for name in ("formation", "leader", "follower1", "follower2"):
         assert name in header
     assert any(ln.startswith("IAE") for ln in lines)
-    assert any(ln.startswith("settling time") for ln in lines)
+    assert any(ln.startswith("settled (10 mm) at") for ln in lines)
 
 
 def test_format_metrics_many_robots_shows_the_worst():
@@ -335,8 +337,7 @@ def test_bad_arguments():
         compute_metrics(r, settle_band=-1.0)
     with pytest.raises(ValueError, match="robot_radius"):
         compute_metrics(r, robot_radius=0.0)
-    with pytest.raises(ValueError, match="result"):
-        compute_metrics(make_result([0.0]))
+    assert compute_metrics(make_result([0.0]))["recorded"] == "final"  # one sample: n/a
     with pytest.raises(ValueError, match="result"):
         compute_metrics(make_result([0.0, 1.0], n=2, scenario=make_scenario(["a"])))
     with pytest.raises(ValueError, match="metrics"):

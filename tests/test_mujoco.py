@@ -62,7 +62,11 @@ def test_defaults_are_the_mirosot_preset():
 
 def test_missing_mujoco_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "mujoco", None)  # makes `import mujoco` fail
-    with pytest.raises(ValueError, match=r"pip install 'phalanx\[physics\]'"):
+    import re
+
+    from phalanx.errors import install_hint
+
+    with pytest.raises(ValueError, match=re.escape(install_hint("physics"))):
         MujocoDiffDrive().init([0.0], [0.0], [0.0])
 
 

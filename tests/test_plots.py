@@ -29,7 +29,7 @@ def test_paper_figure_numbers_match_the_paper():
     stems = [s for s, _, _ in figure_names(("leader", "follower1", "follower2"))]
     assert stems == ["fig2_paths", "fig3_pose_leader", "fig4_velocities_leader",
                      "fig5_pose_follower1", "fig6_velocities_follower1",
-                     "fig7_pose_follower2", "fig8_velocities_follower2"]
+                     "fig7_pose_follower2", "fig8_velocities_follower2", "errors"]
 
 
 def test_paths_figure_draws_every_robot_with_equal_aspect(short_paper):
@@ -59,6 +59,6 @@ def test_pose_and_velocity_figures_plot_robot_against_reference(short_paper):
 
 def test_save_figures_writes_png_files(short_paper, tmp_path):
     written = save_figures(short_paper, tmp_path, formats=("png", "svg"))
-    assert len(written) == 14
+    assert len(written) == 16  # figures 2-8 and errors, each as PNG and SVG
     for path in written:
         assert path.exists() and path.stat().st_size > 1000

@@ -122,7 +122,7 @@ def test_report_is_self_contained(run_dir, tmp_path):
     assert csp and "default-src 'none'" in csp[0]
     # Every PNG of the folder is embedded, byte for byte.
     pngs = sorted(run.glob("*.png"))
-    assert len(pngs) == 7
+    assert len(pngs) == 8  # figures 2-8 and errors.png
     embedded = [a["src"] for t, a in tags if t == "img"]
     assert len(embedded) == len(pngs)
     blobs = {base64.b64decode(src.split(",", 1)[1]) for src in embedded}

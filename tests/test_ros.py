@@ -107,7 +107,8 @@ def test_missing_cyclonedds_is_a_usage_error(monkeypatch, capsys):
     for cmd in ("ros", "ros-sim"):
         assert main([cmd, "paper"]) == 2
         err = capsys.readouterr().err
-        assert err.count("\n") == 1 and "pip install 'phalanx[ros]'" in err
+        # The install command of the [ros] extra, as phalanx was installed (errors.py).
+        assert err.count("\n") == 1 and "[ros]'" in err and "pip install" in err
 
 
 @needs_dds
@@ -282,6 +283,7 @@ class CmdListener:
         from phalanx.ros.types import Twist, TwistStamped
 
         self.stamped = stamped
+        self.frames = {n: f"{ns[n].strip('/')}/base_link".lstrip("/") for n in ns}
         kind = TwistStamped if stamped else Twist
         self.dp = DomainParticipant(domain)
         qos = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)),
@@ -298,7 +300,9 @@ class CmdListener:
             for s in r.take(N=1000):
                 if not isinstance(s, InvalidSample):
                     if self.stamped:
-                        assert s.header.frame_id == "base_link" and s.header.stamp.sec > 0
+                        # REP-105: <ns>/base_link, stamped on the robot's odometry clock
+                        assert s.header.frame_id == self.frames[name]
+                        assert s.header.stamp.sec > 0
                         s = s.twist
                     self.got[name].append((s.linear.x, s.angular.z))
 

@@ -28,7 +28,7 @@ def example_id(path):
 
 def test_examples_are_numbered_01_to_06_and_are_the_builtins():
     assert [NUMBERED.fullmatch(p.name).group(1) for p in EXAMPLES] == [
-        f"{k:02d}" for k in range(1, 7)]
+        f"{k:02d}" for k in range(1, 8)]
     assert sorted(NUMBERED.fullmatch(p.name).group(2) for p in EXAMPLES) == builtin_names()
 
 
@@ -46,7 +46,8 @@ def test_example_runs_shortened(path):
     s = phalanx.load_scenario(path)
     assert s.name == NUMBERED.fullmatch(path.name).group(2)
     assert s.description
-    short = s.with_simulation(t_end=2.0, record_dt=0.5)
+    dt = s.simulation.dt  # record about every 0.5 s, a whole multiple of dt
+    short = s.with_simulation(t_end=2.0, record_dt=dt * max(1, round(0.5 / dt)))
     r = phalanx.simulate(short, mode="zoh")
     assert r.t[0] == 0.0 and r.t[-1] == pytest.approx(2.0)
     for name in phalanx.FIELDS:

@@ -321,7 +321,7 @@ def test_two_keys_make_one_heat_map_of_the_means():
     texts = sorted(t.get_text() for t in ax.texts)
     assert texts == sorted(f"{v:.3g}" for v in expected.ravel())
     labels = [a.get_ylabel() for a in fig.axes if a is not ax]
-    assert labels == ["position_error_rms (m)"]  # the colorbar, with the unit
+    assert labels == ["position error, RMS (m)"]  # the colorbar: the metric's words, unit
 
 
 def test_one_key_makes_a_line_plot():
@@ -329,7 +329,7 @@ def test_one_key_makes_a_line_plot():
     fig = sweep_figure(_rows(grid), grid, "position_error_rms", 2)
     (ax,) = fig.axes
     assert ax.get_xlabel() == "v_max (m/s)"
-    assert ax.get_ylabel() == "mean position_error_rms (m)"
+    assert ax.get_ylabel() == "mean position error, RMS (m)"
     x, y = ax.lines[0].get_data()
     np.testing.assert_allclose(x, [0.1, 0.2])  # no point at inf
     np.testing.assert_allclose(y, [0.6, 0.7])
@@ -370,7 +370,7 @@ def test_missing_dask_names_the_extra(short_paper, tmp_path, monkeypatch):
     import sys
 
     monkeypatch.setitem(sys.modules, "distributed", None)  # import fails
-    with pytest.raises(ValueError, match=r"phalanx\[cluster\]"):
+    with pytest.raises(ValueError, match=r"\[cluster\]'"):  # as installed: errors.install_hint
         run_sweep(_sweep(short_paper, seeds=1), tmp_path / "sw", scheduler="tcp://127.0.0.1:1",
                   progress=False)
 

@@ -19,12 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import install_hint
 from .rundir import atomic_file
 
 __all__ = ["animate", "frame_times", "interpolate", "triangles", "FORMATS", "INSTALL_HINT"]
 
 FORMATS = (".mp4", ".gif")
-INSTALL_HINT = "pip install 'phalanx[video]'"
+INSTALL_HINT = install_hint("video")
 _SIZE_IN = (8.0, 6.0)  # figure size, inches
 
 
@@ -65,6 +66,33 @@ def _colors(n: int):
     return [cmap(i if n <= 10 else i / max(n - 1, 1)) for i in range(n)]
 
 
+#: At most this many colour groups: the robots of a group are drawn as one compound path.
+GROUPS = 32
+
+
+def _groups(n: int) -> list[np.ndarray]:
+    """Robot indices by colour group: one robot each up to :data:`GROUPS` robots, else
+    GROUPS runs of consecutive indices (their viridis colours differ by < 1/GROUPS)."""
+    g = min(n, GROUPS)
+    return [a for a in np.array_split(np.arange(n), g) if a.size]
+
+
+def _compound(verts: np.ndarray, groups, closed: bool = False) -> list:
+    """One matplotlib Path per group of the (N, L, 2) polylines ``verts`` (closed:
+    polygons): MOVETO then LINETO codes, so a frame has at most :data:`GROUPS` paths per
+    kind instead of N (building and drawing N paths is what made large runs slow)."""
+    from matplotlib.path import Path as MPath
+
+    if closed:
+        verts = np.concatenate([verts, verts[:, :1]], axis=1)
+    L = verts.shape[1]
+    unit = np.full(L, MPath.LINETO, dtype=MPath.code_type)
+    unit[0] = MPath.MOVETO
+    if closed:
+        unit[-1] = MPath.CLOSEPOLY
+    return [MPath(verts[idx].reshape(-1, 2), np.tile(unit, idx.size)) for idx in groups]
+
+
 def _number(value, what, *, allow_none=False):
     if value is None and allow_none:
         return None
@@ -77,12 +105,25 @@ def _number(value, what, *, allow_none=False):
     return value
 
 
+def _light(color, alpha: float):
+    """``color`` blended with white by ``alpha``, opaque (pieces drawn one over another
+    do not darken where they join, as transparent ones would)."""
+    return tuple(1.0 - alpha * (1.0 - c) for c in color[:3]) + (1.0,)
+
+
 class _Scene:
-    """The figure and its artists; :meth:`draw` renders one frame to an RGB array."""
+    """The figure and its artists; :meth:`draw` renders one frame to an RGBA array.
+
+    Blitting: the static parts (axes, grid, legend, the leader's path) are drawn once and
+    saved.  With whole-path trails (``trail`` None), each frame draws only the trails' new
+    pieces (since the previous frame) onto a saved layer, one LineCollection per kind;
+    with a finite trail, the trails are redrawn per frame, each kind as one LineCollection
+    of (N, K, 2) vertices.  Then the bodies (one PolyCollection each for robots and
+    virtual robots) and the time label.  The canvas has a fixed size."""
 
     def __init__(self, result, times, trail, dpi, speed):
         from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.collections import LineCollection, PolyCollection
+        from matplotlib.collections import PathCollection
         from matplotlib.figure import Figure
         from matplotlib.lines import Line2D
 
@@ -92,6 +133,7 @@ class _Scene:
         self.act = tuple(np.asarray(d[k], dtype=float) for k in ("x", "y", "theta"))
         self.ref = tuple(np.asarray(d[k], dtype=float) for k in ("x_ref", "y_ref", "theta_ref"))
         n = len(result.names)
+        self.poses = np.concatenate(self.act + self.ref, axis=1)  # (T, 6N): one interpolation
         # Pixel sizes that every video codec takes: multiples of 16.
         w_px = max(16, 16 * round(_SIZE_IN[0] * dpi / 16))
         h_px = max(16, 16 * round(_SIZE_IN[1] * dpi / 16))
@@ -102,7 +144,8 @@ class _Scene:
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         scen = result.scenario
-        ax.set_title(getattr(scen, "name", None) or "phalanx run", fontsize="medium")
+        name = getattr(scen, "name", None) or "phalanx run"
+        ax.set_title(f"{name}   (speed {speed:g}x)", fontsize="medium")
         xs = np.concatenate([self.act[0].ravel(), self.ref[0].ravel()])
         ys = np.concatenate([self.act[1].ravel(), self.ref[1].ravel()])
         span = max(float(np.ptp(xs)), float(np.ptp(ys)), 1e-3)
@@ -112,16 +155,22 @@ class _Scene:
         ax.set_ylim(float(ys.min()) - pad, float(ys.max()) + pad)
         ax.set_aspect("equal", adjustable="box")
         colors = _colors(n)
+        self.groups = _groups(n)
+        if n > GROUPS:  # the colour of a group: its middle robot's
+            colors = [colors[int(idx[idx.size // 2])] for idx in self.groups]
         lead = result.leader or {}
         if "x" in lead and "y" in lead:
             ax.plot(lead["x"], lead["y"], color="0.5", linestyle=":", linewidth=1.0)
-        self.ghost_trails = LineCollection([], colors=colors, linewidths=0.8, alpha=0.35,
-                                           linestyles="--")
-        self.trails = LineCollection([], colors=colors, linewidths=1.4, alpha=0.9)
-        self.ghosts = PolyCollection([], facecolors=[(*c[:3], 0.12) for c in colors],
-                                     edgecolors=[(*c[:3], 0.5) for c in colors],
-                                     linestyles="--", linewidths=0.8)
-        self.bodies = PolyCollection([], facecolors=colors, edgecolors="k", linewidths=0.6)
+        self.ghost_trails = PathCollection([], facecolors="none", linewidths=0.8,
+                                           edgecolors=[_light(c, 0.35) for c in colors])
+        self.trails = PathCollection([], facecolors="none", edgecolors=colors, linewidths=1.4)
+        few = n <= GROUPS  # many robots: no outlines (stroking them is 2/3 of the drawing)
+        self.ghosts = PathCollection([], facecolors=[(*c[:3], 0.12 if few else 0.25)
+                                                     for c in colors],
+                                     edgecolors=[(*c[:3], 0.5) for c in colors] if few
+                                     else "none", linestyles="--", linewidths=0.8)
+        self.bodies = PathCollection([], facecolors=colors, edgecolors="k" if few else "none",
+                                     linewidths=0.6)
         for art in (self.ghost_trails, self.trails, self.ghosts, self.bodies):
             ax.add_collection(art)
             art.set_animated(True)  # drawn per frame over the saved background
@@ -132,8 +181,7 @@ class _Scene:
                              bbox={"boxstyle": "round", "facecolor": "white", "alpha": 0.8},
                              animated=True)
         handles = [Line2D([], [], color="0.2", linewidth=1.4, label="robot"),
-                   Line2D([], [], color="0.2", linewidth=0.8, linestyle="--", alpha=0.5,
-                          label="virtual robot")]
+                   Line2D([], [], color="0.6", linewidth=0.8, label="virtual robot")]
         if "x" in lead:
             handles.append(Line2D([], [], color="0.5", linestyle=":", label="virtual leader"))
         if n <= 10:
@@ -142,31 +190,69 @@ class _Scene:
         ax.legend(handles=handles, loc="upper right", fontsize="small")
         self.canvas.draw()  # the static background: axes, grid, legend, leader path
         self.background = self.canvas.copy_from_bbox(self.fig.bbox)
-        self.dynamic = (self.ghost_trails, self.trails, self.ghosts, self.bodies, self.label)
+        self.layer = None  # the background with the trails drawn so far (trail None)
+        self.last = None  # (time, actual now, virtual now) of the previous frame
         self.width, self.height = self.canvas.get_width_height()
 
-    def _trails(self, pose, now, tf):
-        x, y = pose[0], pose[1]
-        lo = 0 if self.trail is None else np.searchsorted(self.t, tf - self.trail, "left")
-        hi = np.searchsorted(self.t, tf, side="right")
-        return [np.column_stack([np.append(x[lo:hi, i], now[0][i]),
-                                 np.append(y[lo:hi, i], now[1][i])])
-                for i in range(x.shape[1])]
+    def _segments(self, pose, lo, hi, start, now):
+        """(N, K, 2) vertices: ``start`` (x, y of N robots, or None), the recorded samples
+        lo:hi, then ``now``."""
+        x, y = pose[0][lo:hi], pose[1][lo:hi]
+        parts_x = ([start[0][None]] if start is not None else []) + [x, now[0][None]]
+        parts_y = ([start[1][None]] if start is not None else []) + [y, now[1][None]]
+        seg = np.stack([np.concatenate(parts_x), np.concatenate(parts_y)], axis=-1)
+        return np.ascontiguousarray(seg.swapaxes(0, 1))
+
+    def _move(self, collection, verts) -> None:
+        """Set the triangles ``verts`` (N, 3, 2) of ``collection``: its compound paths are
+        built once, then their vertices are overwritten in place (same codes)."""
+        paths = collection.get_paths()
+        if not paths:
+            collection.set_paths(_compound(verts, self.groups, True))
+            return
+        closed = np.concatenate([verts, verts[:, :1]], axis=1)
+        for path, idx in zip(paths, self.groups, strict=True):
+            path.vertices[:] = closed[idx].reshape(-1, 2)
+        collection.stale = True
+
+    def _paths(self, segments):
+        return _compound(segments, self.groups)
 
     def draw(self, tf: float) -> np.ndarray:
-        at = np.array([tf])
-        now_a = [interpolate(self.t, a, at)[0] for a in self.act]
-        now_r = [interpolate(self.t, a, at)[0] for a in self.ref]
-        self.trails.set_segments(self._trails(self.act, now_a, tf))
-        self.ghost_trails.set_segments(self._trails(self.ref, now_r, tf))
-        self.bodies.set_verts(triangles(*now_a, self.size))
-        self.ghosts.set_verts(triangles(*now_r, self.size))
-        self.label.set_text(f"t = {tf:.{self.decimals}f} s   speed {self.speed:g}x")
-        self.canvas.restore_region(self.background)
-        for art in self.dynamic:
-            self.ax.draw_artist(art)
-        rgba = np.asarray(self.canvas.buffer_rgba())
-        return np.ascontiguousarray(rgba[..., :3])
+        now = interpolate(self.t, self.poses, np.array([tf]))[0].reshape(6, -1)
+        now_a, now_r = list(now[:3]), list(now[3:])
+        hi = np.searchsorted(self.t, tf, side="right")
+        draw = self.ax.draw_artist
+        if self.trail is None:  # only the new pieces, onto the saved layer
+            if self.last is None or tf < self.last[0]:
+                self.canvas.restore_region(self.background)
+                lo, start_a, start_r = 0, None, None
+            else:
+                self.canvas.restore_region(self.layer)
+                lo = np.searchsorted(self.t, self.last[0], side="right")
+                start_a, start_r = self.last[1], self.last[2]
+            self.ghost_trails.set_paths(
+                self._paths(self._segments(self.ref, lo, hi, start_r, now_r)))
+            self.trails.set_paths(self._paths(self._segments(self.act, lo, hi, start_a, now_a)))
+            draw(self.ghost_trails)
+            draw(self.trails)
+            self.layer = self.canvas.copy_from_bbox(self.fig.bbox)
+            self.last = (tf, now_a, now_r)
+        else:
+            lo = np.searchsorted(self.t, tf - self.trail, "left")
+            self.canvas.restore_region(self.background)
+            self.ghost_trails.set_paths(
+                self._paths(self._segments(self.ref, lo, hi, None, now_r)))
+            self.trails.set_paths(self._paths(self._segments(self.act, lo, hi, None, now_a)))
+            draw(self.ghost_trails)
+            draw(self.trails)
+        self._move(self.ghosts, triangles(*now_r, self.size))
+        self._move(self.bodies, triangles(*now_a, self.size))
+        self.label.set_text(f"t = {tf:.{self.decimals}f} s")
+        draw(self.ghosts)
+        draw(self.bodies)
+        draw(self.label)
+        return np.asarray(self.canvas.buffer_rgba())
 
 
 def animate(result, out, *, fps: float = 30.0, speed: float = 1.0, trail: float | None = None,
@@ -208,8 +294,9 @@ def animate(result, out, *, fps: float = 30.0, speed: float = 1.0, trail: float 
         if suffix == ".mp4":
             writer = imageio_ffmpeg.write_frames(
                 str(tmp), (scene.width, scene.height), fps=fps, codec="libx264",
-                pix_fmt_in="rgb24", pix_fmt_out="yuv420p", quality=7,
-                macro_block_size=16, ffmpeg_log_level="error")
+                pix_fmt_in="rgba", pix_fmt_out="yuv420p", quality=7,
+                macro_block_size=16, ffmpeg_log_level="error",
+                output_params=["-preset", "veryfast"])
             writer.send(None)
             try:
                 for tf in times:
@@ -222,7 +309,7 @@ def animate(result, out, *, fps: float = 30.0, speed: float = 1.0, trail: float 
 
             frames = []
             for tf in times:
-                rgb = scene.draw(float(tf))
+                rgb = np.ascontiguousarray(scene.draw(float(tf))[..., :3])
                 frames.append(Image.fromarray(rgb).quantize(
                     colors=255, method=Image.Quantize.FASTOCTREE))
                 bar.update(1)

@@ -3,7 +3,10 @@
 * :func:`compare_runs` -- one plain-text table (a column per run) and the same as data;
 * :func:`figure_compare` -- the robots' paths of every run overlaid (equal aspect), and every
   robot's position error over time, one colour per run;
-* :func:`save_compare_figure` -- that figure as ``compare_paths.png`` and ``.svg``.
+* :func:`save_compare_figure` -- that figure as ``compare_paths.png`` and ``.svg``;
+* :func:`write_comparison` -- a comparison folder (``phalanx compare --out``): the figure,
+  the table (``compare.txt``) and its data (``compare.json``), written atomically, with the
+  marker of phalanx's output folders (:mod:`phalanx.atomic`).
 
 Each run's metrics are its ``metrics.json``, else :func:`phalanx.metrics.compute_metrics` if
 that module is installed, else the run summary.  Every argument may be a run folder or a
@@ -19,7 +22,7 @@ from pathlib import Path
 from .rundir import atomic_file
 
 __all__ = ["Run", "load_runs", "compare_runs", "figure_compare", "save_compare_figure",
-           "MAX_PATH_ROBOTS"]
+           "write_comparison", "default_folder", "MAX_PATH_ROBOTS"]
 
 #: At most this many robots of each run are drawn in the paths panel.
 MAX_PATH_ROBOTS = 200
@@ -256,3 +259,37 @@ def save_compare_figure(dirs, out=".", stem: str = "compare_paths", dpi: int = 1
             fig.savefig(tmp, format=ext, dpi=dpi)
         written.append(final)
     return written
+
+
+def default_folder(runs, root="out") -> Path:
+    """``root/compare-<label>-<label>...``: the default folder of ``phalanx compare``,
+    named after the runs (their labels, made file-name safe, at most 80 characters)."""
+    import re
+
+    labels = [r.label if isinstance(r, Run) else Path(r).name for r in runs]
+    name = "-".join(re.sub(r"[^A-Za-z0-9_.]+", "_", lab).strip("._") or "run"
+                    for lab in labels)
+    return Path(root) / f"compare-{name[:80]}"
+
+
+def write_comparison(dirs, out, dpi: int = 130) -> tuple[str, list[Path]]:
+    """Write the comparison of the runs ``dirs`` into the folder ``out``: the overlay
+    figure (compare_paths.png, .svg), the table (compare.txt) and its data (compare.json).
+    The folder is built next to ``out`` and renamed into place; an existing ``out`` is
+    replaced only if phalanx wrote it (see :func:`phalanx.atomic.check_replaceable`, else
+    ValueError).  Returns (table, the written figure paths)."""
+    import json
+
+    from .atomic import atomic_directory
+
+    out = Path(out)
+    runs = load_runs(dirs)
+    table, data = compare_runs(runs)
+    fig = figure_compare(runs)
+    with atomic_directory(out, "compare") as tmp:
+        for ext in ("png", "svg"):
+            fig.savefig(tmp / f"compare_paths.{ext}", format=ext, dpi=dpi)
+        (tmp / "compare.txt").write_text(table + "\n", encoding="utf-8")
+        (tmp / "compare.json").write_text(json.dumps(data, indent=2, default=str) + "\n",
+                                          encoding="utf-8")
+    return table, [out / "compare_paths.png", out / "compare_paths.svg"]

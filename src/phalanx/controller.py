@@ -2,8 +2,9 @@
 
 :class:`FormationController` runs the simulator's feedback on measured poses instead of
 simulated ones.  Call :meth:`~FormationController.update` at any rate with the time since the
-formation started and the robots' latest poses; it returns the commands (v, omega) of eqs.
-(11) and (15) after the saturation (3), for every robot at once::
+formation started and the robots' latest poses; it returns the commands (v, omega) of the
+scenario's tracking law (eqs. (11) and (15) by default, or one of :mod:`phalanx.laws`, l-psi
+included) after the saturation (3), for every robot at once::
 
     ctrl = FormationController(phalanx.load_scenario("paper"), timeout=0.5)
     while running:
@@ -238,7 +239,7 @@ class FormationController:
 
         ``poses``: (N, 3) rows (x, y, theta) in scenario order with NaN rows (any NaN) for
         robots whose pose is missing, or a dict name -> (x, y, theta).  Returns ``(v,
-        omega)``, each (N,), in m/s and rad/s: eqs. (9), (11), (15) and the saturation (3) on
+        omega)``, each (N,), in m/s and rad/s: eqs. (9), the law ((11), (15)) and (3) on
         each robot's latest valid pose, and exactly zero for robots whose latest valid pose
         is older than ``timeout`` (or that were never seen).
         """
@@ -266,12 +267,13 @@ class FormationController:
         # gets in this same call.  The virtual robots of virtual-leader robots do not depend
         # on the poses: phi is carried for every robot.
         applied = np.zeros((2, self.n))
+        off = self.params.offsets.evaluate(t) if self.params.needs_leader else None
         ref, errs = {}, None
         for lev in range(self._levels.max() + 1):
             here = self._levels == lev
             lead = leader_states(lead_vl, meas, applied, self._al, self._lead_idx)
             vr = self.params.virtual(lead, t, self._phi, reset=reset)
-            err, v, w = closed_loop(meas[0], meas[1], meas[2], vr, self.params)
+            err, v, w = closed_loop(meas[0], meas[1], meas[2], vr, self.params, lead, off)
             applied = np.where(here, np.stack([np.where(active, v, 0.0),
                                                np.where(active, w, 0.0)]), applied)
             for key, value in zip(vr._fields, vr, strict=True):

@@ -39,7 +39,14 @@ JUMP_TOL = 1e-9
 class LoopParams:
     """Per-robot parameters of the closed loop: the offsets model (``evaluate(t) ->
     Offsets``, see :mod:`phalanx.offsets`) and arrays shaped (N,), or (..., N) for a batch
-    of variants (:func:`~phalanx.simulation.simulate_batch`)."""
+    of variants (:func:`~phalanx.simulation.simulate_batch`).
+
+    The tracking law: with ``law_index`` None every robot runs the paper's (11), (15) with
+    k_x, k_y, k_theta.  Else ``law_index`` (N,) gives each robot's law (its index in
+    :data:`phalanx.laws.LAW_NAMES`) and ``law_gains`` (MAX_GAINS, N) its gains in the
+    law's key order; k_x, k_y, k_theta then hold the gains of the robots on the paper's or
+    Kanayama's law, read from there (k_y also scales the recorded V, see :meth:`Scenario.gain_arrays
+    <phalanx.scenarios.Scenario.gain_arrays>`)."""
 
     offsets: object
     k_x: np.ndarray
@@ -47,12 +54,43 @@ class LoopParams:
     k_theta: np.ndarray
     v_max: np.ndarray
     omega_max: np.ndarray
+    law_index: np.ndarray | None = None
+    law_gains: np.ndarray | None = None
 
     @classmethod
     def from_scenario(cls, scenario) -> LoopParams:
+        from .laws.gains import law_arrays
+
         k_x, k_y, k_theta = scenario.gain_arrays()
         v_max, omega_max = scenario.limit_arrays()
-        return cls(scenario.offset_model(), k_x, k_y, k_theta, v_max, omega_max)
+        laws = law_arrays(scenario)
+        return cls(scenario.offset_model(), k_x, k_y, k_theta, v_max, omega_max,
+                   *(laws or (None, None)))
+
+    @cached_property
+    def law_groups(self) -> tuple:
+        """``((spec, mask or None, gains dict), ...)``: each law in use, the robots on it
+        (None: all) and their gains (arrays (N,)); empty for the paper's law alone."""
+        if self.law_index is None:
+            return ()
+        from .laws import LAW_NAMES, LAWS
+
+        out = []
+        used = np.unique(self.law_index)
+        for j in used:
+            spec = LAWS[LAW_NAMES[j]]
+            mask = None if len(used) == 1 else self.law_index == j
+            if spec.keys == ("k_x", "k_y", "k_theta"):  # paper, kanayama
+                gains = {"k_x": self.k_x, "k_y": self.k_y, "k_theta": self.k_theta}
+            else:
+                gains = {k: self.law_gains[i] for i, k in enumerate(spec.keys)}
+            out.append((spec, mask, gains))
+        return tuple(out)
+
+    @cached_property
+    def needs_leader(self) -> bool:
+        """Whether a law in use needs the leader's measured pose (a LawContext)."""
+        return any(spec.needs_leader for spec, _, _ in self.law_groups)
 
     @property
     def n(self) -> int:
@@ -101,18 +139,47 @@ class LoopParams:
         return bool(np.any(np.isfinite(self.v_max)) or np.any(np.isfinite(self.omega_max)))
 
 
-def closed_loop(x, y, theta, vr, p: LoopParams):
-    """One evaluation of the feedback: eq. (9), then (11) and (15), then (3).
+def closed_loop(x, y, theta, vr, p: LoopParams, lead=None, offsets=None):
+    """One evaluation of the feedback: eq. (9), then the tracking law (the paper's (11) and
+    (15), or the robots' laws of :mod:`phalanx.laws`), then (3).
 
-    ``vr`` is a :class:`~phalanx.virtual.VirtualRobots`.  Returns ``(error, v, omega)`` with
-    the commands after saturation.
+    ``vr`` is a :class:`~phalanx.virtual.VirtualRobots`.  ``lead`` (the per-robot
+    :class:`~phalanx.references.LeaderState` the virtual robots are built from) and
+    ``offsets`` (the :class:`~phalanx.offsets.Offsets`) are needed only by laws that track
+    the leader's measured pose (``p.needs_leader``: l-psi).  Returns ``(error, v, omega)``
+    with the commands after saturation.
     """
     err = tracking_error(x, y, theta, vr.x, vr.y, vr.theta)
-    v, w = tracking_law(err.e_x, err.e_y, err.e_theta, vr.v_f, vr.omega_f,
-                        p.k_x, p.k_y, p.k_theta)
+    if p.law_index is None:
+        v, w = tracking_law(err.e_x, err.e_y, err.e_theta, vr.v_f, vr.omega_f,
+                            p.k_x, p.k_y, p.k_theta)
+    else:
+        v, w = _laws(err, vr, p, x, y, theta, lead, offsets)
     if p.saturates:
         v, w = saturate(v, w, p.v_max, p.omega_max)
     return err, v, w
+
+
+def _laws(err, vr, p: LoopParams, x, y, theta, lead, offsets):
+    """The commands of every robot's law, each law evaluated once on all robots and
+    selected by its mask."""
+    ctx = None
+    if p.needs_leader:
+        if lead is None or offsets is None:
+            raise ValueError("law: 'l-psi' tracks the leader's measured pose; it runs in the "
+                             "realistic loop and the FormationController (actual-leader "
+                             "robots), not here")
+        from .laws import LawContext
+
+        ctx = LawContext(x, y, theta, lead, offsets)
+    v = w = None
+    for spec, mask, gains in p.law_groups:
+        vl, wl = spec.function(err, vr, gains, ctx)
+        if mask is None:
+            return vl, wl
+        v = vl if v is None else np.where(mask, vl, v)
+        w = wl if w is None else np.where(mask, wl, w)
+    return v, w
 
 
 def tolerances(reference, p: LoopParams) -> tuple[float, float]:

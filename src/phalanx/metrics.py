@@ -10,26 +10,33 @@ e.g. the shorter last step up to t_end); RMS values are time-weighted,
      "units": {metric: unit},
      "robots": {name: {metric: value}},
      "formation": {metric: value},
-     "lyapunov": lyapunov_report(result)}
+     "recorded": "history" | "final",
+     "unavailable": [metric, ...],          # only for "final": the n/a (null) metrics
+     "lyapunov": lyapunov_report(result),   # None for "final"
+     "lyapunov_check": lyapunov_check(...)}  # absent for "final"
 
-:func:`format_metrics` renders it as a plain-text table.
+:func:`format_metrics` (in :mod:`phalanx.metrics_text`) renders it as a plain-text table.
 """
 
 from __future__ import annotations
 
 import math
-import textwrap
 
 import numpy as np
 
 from .analysis import lyapunov_report
-from .results import check_recorded
+from .formation_metrics import GEOMETRY_METRICS, GEOMETRY_UNITS, geometry_metrics
+from .results import (
+    DEFAULT_SETTLE_BAND,
+    check_recorded,
+    resolve_settle_band,
+    settling_time,
+)
 
 __all__ = ["compute_metrics", "format_metrics", "ROBOT_METRICS", "FORMATION_METRICS",
            "UNITS", "SATURATION_RTOL", "DEFAULT_SETTLE_BAND", "DEFAULT_ROBOT_RADIUS",
            "trapezoid", "settling_time"]
 
-DEFAULT_SETTLE_BAND = 0.01  # m, as MetricsConfig
 DEFAULT_ROBOT_RADIUS = 0.04  # m, as MetricsConfig
 #: A command counts as saturated when |v| >= v_max (1 - SATURATION_RTOL) (or omega alike).
 SATURATION_RTOL = 1e-12
@@ -50,7 +57,7 @@ FORMATION_METRICS = (
     "min_distance", "min_distance_time", "min_distance_pair", "close_approaches",
     "close_pairs",
     "shape_error_rms", "shape_error_max", "shape_error_final",
-)
+) + GEOMETRY_METRICS  # edge-length error and shape distance: phalanx.formation_metrics
 
 UNITS = {
     "position_error_rms": "m", "position_error_max": "m", "position_error_final": "m",
@@ -62,6 +69,7 @@ UNITS = {
     "min_distance": "m", "min_distance_time": "s", "min_distance_pair": "robot names",
     "close_approaches": "count", "close_pairs": "count",
     "shape_error_rms": "m", "shape_error_max": "m", "shape_error_final": "m",
+    **GEOMETRY_UNITS,
 }
 
 _NEEDED = ("x", "y", "x_ref", "y_ref", "e_x", "e_y", "e_theta", "v", "omega")
@@ -84,29 +92,6 @@ def trapezoid(t, f) -> np.ndarray:
     h = np.diff(t).reshape((-1,) + (1,) * (np.ndim(f) - 1))
     f = np.asarray(f, dtype=float)
     return np.sum(h * 0.5 * (f[1:] + f[:-1]), axis=0)
-
-
-def settling_time(t, e, band) -> np.ndarray:
-    """Per column of e (T, N): the first time after which the piecewise-linear interpolant of
-    the samples stays below ``band``; t_0 if every sample is below it, NaN if the last one
-    is not.  With k the last sample at or above the band, it is the crossing
-    ``t_k + (e_k - band) / (e_k - e_{k+1}) (t_{k+1} - t_k)``."""
-    t = np.asarray(t, dtype=float)
-    e = np.asarray(e, dtype=float)
-    T = t.size
-    outside = e >= band
-    any_out = outside.any(axis=0)
-    # index of the last sample at or above the band (0 where none)
-    last = T - 1 - np.argmax(outside[::-1], axis=0)
-    never = outside[-1]
-    k = np.minimum(last, T - 2)
-    cols = np.arange(e.shape[1])
-    ek, ek1 = e[k, cols], e[k + 1, cols]
-    denom = np.where(ek - ek1 > 0, ek - ek1, 1.0)
-    frac = np.clip((ek - band) / denom, 0.0, 1.0)
-    cross = t[k] + frac * (t[k + 1] - t[k])
-    out = np.where(any_out, cross, t[0])
-    return np.where(never, np.nan, out)
 
 
 def _pair_index(k, n):
@@ -188,11 +173,18 @@ def compute_metrics(result, *, settle_band=None, robot_radius=None) -> dict:
     :data:`ROBOT_METRICS`), "formation" (the same metrics aggregated over the robots, plus
     :data:`FORMATION_METRICS`) and "lyapunov" (:func:`~phalanx.analysis.lyapunov_report`).
     Undefined values (a settling time that never comes, distances with one robot) are None.
+    "recorded" is "history", or "final" for a run that recorded only t_end (``--record
+    final``): then every metric of the time history is None (n/a, not a wrong number), only
+    the final errors are given, "unavailable" lists the rest and "lyapunov" is None.
+    "lyapunov_check" (:func:`lyapunov_check`) says whether the Lyapunov analysis shows
+    anything worth printing.
     """
-    t, T, n = check_recorded(result, _NEEDED)
     scen = result.scenario
-    band = _setting("settle_band", settle_band, scen, DEFAULT_SETTLE_BAND)
+    band = resolve_settle_band(settle_band, scen)
     radius = _setting("robot_radius", robot_radius, scen, DEFAULT_ROBOT_RADIUS)
+    if len(getattr(result, "t", ())) == 1:
+        return _final_only(result, band, radius)
+    t, T, n = check_recorded(result, _NEEDED)
     d = {f: np.asarray(result.data[f], dtype=float) for f in _NEEDED}
     duration = float(t[-1] - t[0])
     tau = t - t[0]
@@ -265,107 +257,69 @@ def compute_metrics(result, *, settle_band=None, robot_radius=None) -> dict:
             "shape_error_final": float(shape[-1]),
         })
 
+    formation.update(geometry_metrics(t, d["x"], d["y"], d["x_ref"], d["y_ref"]))
     return {
         "settings": {"settle_band": band, "robot_radius": radius},
+        "recorded": "history",
         "units": dict(UNITS),
         "robots": robots,
         "formation": formation,
-        "lyapunov": lyapunov_report(result),
+        "lyapunov": (lyap := lyapunov_report(result)),
+        "lyapunov_check": lyapunov_check(lyap, float(np.max(np.abs(result.data["V"])))),
     }
 
 
-# -- text table ----------------------------------------------------------------------------
-
-_LABELS = {
-    "position_error_rms": "pos. error RMS", "position_error_max": "pos. error max",
-    "position_error_final": "pos. error final", "heading_error_rms": "heading error RMS",
-    "heading_error_max": "heading error max", "iae": "IAE", "ise": "ISE", "itae": "ITAE",
-    "settling_time": "settling time", "control_effort": "control effort",
-    "control_effort_v": "  of which v", "control_effort_omega": "  of which omega",
-    "saturated_fraction": "saturated fraction",
-    "saturated_fraction_any": "saturated (any robot)",
-    "min_distance": "min distance", "min_distance_time": "  at t",
-    "min_distance_pair": "  between", "close_approaches": "close approaches",
-    "close_pairs": "  pairs involved",
-    "shape_error_rms": "shape error RMS", "shape_error_max": "shape error max",
-    "shape_error_final": "shape error final",
-}
-_LYAP_ROWS = (
-    ("max_increase", "V max increase", "m^2"),
-    ("max_increase_within_segments", "  within segments", "m^2"),
-    ("rate_residual_eq16", "dV/dt - eq.(16) max", "m^2/s"),
-    ("rate_residual_commands", "dV/dt - rate(cmds) max", "m^2/s"),
-)
+#: V increases within a segment up to this fraction of the run's largest V are rounding.
+V_ROUNDING = 1e-9
+#: A rate residual beyond this fraction of the rate's scale shows a problem (in mode zoh the
+#: residual is O(dt) and in both modes the finite difference has an O(record_dt^2) error:
+#: a few per cent on the paper's runs).
+RESIDUAL_PROBLEM = 0.1
 
 
-def _cell(key, value) -> str:
-    if value is None:
-        return "never" if key == "settling_time" else "-"
-    if isinstance(value, list):
-        return "-".join(str(v) for v in value)
-    if isinstance(value, bool):
-        return str(value)
-    if isinstance(value, int):
-        return str(value)
-    return f"{value:.4g}"
+def lyapunov_check(lyap: dict, v_max: float) -> dict:
+    """Whether the Lyapunov analysis ``lyap`` (:func:`~phalanx.analysis.lyapunov_report`)
+    says something: ``increase`` -- V rose within a reference segment by more than
+    ``rounding`` = V_ROUNDING * max V (m^2); ``residual_problem`` -- the residual of dV/dt
+    against the rate on the recorded commands exceeds RESIDUAL_PROBLEM times its scale;
+    ``residual_ratio`` is that ratio (None without a scenario)."""
+    o = lyap.get("overall", {}) if lyap else {}
+    rounding = V_ROUNDING * v_max
+    seg = o.get("max_increase_within_segments")
+    res, scale = o.get("rate_residual_commands"), o.get("rate_scale")
+    ratio = None if res is None or not scale else float(res / scale)
+    return {"rounding": rounding, "increase": bool(seg is not None and seg > rounding),
+            "residual_ratio": ratio,
+            "residual_problem": bool(ratio is not None and ratio > RESIDUAL_PROBLEM)}
 
 
-def _short(name: str, width: int = 12) -> str:
-    return name if len(name) <= width else name[: width - 1] + "~"
+def _final_only(result, band, radius) -> dict:
+    """compute_metrics of a record of t_end only: the final errors; the rest None."""
+    n = len(result.names)
+    for f in _NEEDED:
+        if f not in result.data or np.shape(result.data[f]) != (1, n):
+            raise ValueError(f"result: field {f!r} missing or not shaped (1, {n})")
+    d = {f: np.asarray(result.data[f], dtype=float) for f in _NEEDED}
+    e = np.hypot(d["e_x"], d["e_y"])[0]
+    finals = {"position_error_final"}
+    robots = {name: {k: (float(e[i]) if k in finals else None) for k in ROBOT_METRICS}
+              for i, name in enumerate(result.names)}
+    formation = {k: None for k in ROBOT_METRICS + FORMATION_METRICS}
+    formation["position_error_final"] = float(e.max())
+    pairs = _pair_metrics(result.t, d["x"], d["y"], d["x_ref"], d["y_ref"], 2.0 * radius)
+    if pairs is not None:
+        formation["shape_error_final"] = float(pairs["shape"][-1])
+        finals.add("shape_error_final")
+    unavailable = [k for k in ROBOT_METRICS + FORMATION_METRICS if k not in finals]
+    return {"settings": {"settle_band": band, "robot_radius": radius},
+            "recorded": "final", "unavailable": unavailable,
+            "units": dict(UNITS), "robots": robots, "formation": formation,
+            "lyapunov": None}
 
 
-def format_metrics(metrics: dict, *, max_robots: int = 4, worst: int = 3) -> str:
-    """A plain-text table of :func:`compute_metrics`'s dict: one row per metric (with its
-    unit), one column for the formation and one per robot.  With more than ``max_robots``
-    robots only the ``worst`` robots by position-error RMS are shown, and a line says so.
-    Fits 80-100 columns for up to 4 robots (names are cut to 12 characters)."""
-    for key in ("settings", "units", "robots", "formation"):
-        if key not in metrics:
-            raise ValueError(f"metrics: not a compute_metrics dict (no {key!r})")
-    robots = metrics["robots"]
-    names = list(robots)
-    note = ""
-    if len(names) > max_robots:
-        ranked = sorted(names, key=lambda nm: -(robots[nm]["position_error_rms"] or 0.0))
-        names = ranked[:worst]
-        note = (f"{len(robots)} robots: showing the formation and the {worst} worst by "
-                f"position-error RMS")
-    lyap = metrics.get("lyapunov") or {}
-    head = ["metric", "unit", "formation"] + [_short(nm) for nm in names]
-    rows = []
-    units = metrics["units"]
-    for key in ROBOT_METRICS:
-        rows.append([_LABELS[key], units.get(key, ""),
-                     _cell(key, metrics["formation"].get(key))]
-                    + [_cell(key, robots[nm].get(key)) for nm in names])
-    for key in FORMATION_METRICS:
-        rows.append([_LABELS[key], units.get(key, ""),
-                     _cell(key, metrics["formation"].get(key))] + [""] * len(names))
-    if lyap:
-        for key, label, unit in _LYAP_ROWS:
-            rows.append([label, unit, _cell(key, lyap["overall"].get(key))]
-                        + [_cell(key, lyap["robots"][nm].get(key)) for nm in names])
-    # the pair of names can be wide: it may spill over the (empty) robot cells of its row
-    widths = [max(len(r[c]) for r in rows + [head]) for c in range(len(head))]
-    pair_col = 2
-    pair_row = next((r for r in rows if r[0] == _LABELS["min_distance_pair"]), None)
-    if pair_row is not None:
-        widths[pair_col] = max(len(r[pair_col]) for r in rows + [head] if r is not pair_row)
+def format_metrics(metrics: dict, **options) -> str:
+    """A plain-text table of :func:`compute_metrics`'s dict (see
+    :func:`phalanx.metrics_text.format_metrics`, which takes the same ``options``)."""
+    from .metrics_text import format_metrics as fmt
 
-    def line(cells):
-        out = [cells[0].ljust(widths[0]), cells[1].ljust(widths[1])]
-        out += [c.rjust(w) for c, w in zip(cells[2:], widths[2:], strict=True)]
-        return "  ".join(out).rstrip()
-
-    s = metrics["settings"]
-    lines = [f"settle band {s['settle_band']:g} m, robot radius {s['robot_radius']:g} m "
-             f"(close approach: distance < {2 * s['robot_radius']:g} m)"]
-    if note:
-        lines.append(note)
-    lines.append(line(head))
-    lines.append("  ".join("-" * w for w in widths))
-    lines += [line(r) for r in rows]
-    if lyap:
-        lines.append(textwrap.fill(f"Lyapunov ({lyap.get('mode')}): {lyap.get('note')}",
-                                   width=88, subsequent_indent="  "))
-    return "\n".join(lines)
+    return fmt(metrics, **options)

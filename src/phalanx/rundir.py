@@ -28,12 +28,13 @@ from .atomic import MARKER, atomic_directory, atomic_file
 from .runread import load_run
 
 __all__ = ["atomic_directory", "atomic_file", "write_run", "load_run", "check_room",
-           "existing_ancestor", "MARKER"]
+           "existing_ancestor", "large_csv_hint", "MARKER"]
 
 
 def write_run(result, out, *, plots: bool = True, summary: list | None = None,
               robot_figures: int | None = 12, metrics: dict | None = None,
-              report: bool = False, extra=None) -> Path:
+              report: bool = False, extra=None, svg: bool = False,
+              progress: bool | None = None) -> Path:
     """Write a complete run folder for ``result`` at ``out`` (atomically); returns ``out``.
     An existing ``out`` is replaced only if phalanx wrote it (else ValueError, see
     :func:`phalanx.atomic.check_replaceable`).
@@ -41,15 +42,24 @@ def write_run(result, out, *, plots: bool = True, summary: list | None = None,
     ``robot_figures``: per-robot figures for the first that many robots (None: all).
     ``metrics``: the run's metrics (:func:`phalanx.metrics.compute_metrics`), written to
     metrics.json.  ``report``: also write report.html.  ``extra``: a callable given the
-    temporary folder, to write more files before the folder is renamed into place."""
+    temporary folder, to write more files before the folder is renamed into place.
+    ``svg``: the figures as SVG too (PNG only by default: SVG doubles the plotting time).
+    ``progress``: tqdm bars of the CSV rows, the figures and the report on stderr (None:
+    only on a terminal)."""
     out = Path(out)
     if result.data and result["x"].ndim != 2:
         raise ValueError("a batch result (fields shaped (T, B, N)) has no run folder; "
                          "save its arrays with numpy instead")
     recorded = len(result.t) > 0
     with atomic_directory(out, "run") as tmp:
+        figures = None
+        if plots and len(result.t) > 1:  # drawn in helper processes while the CSV is written
+            from .plots import start_figures
+
+            figures = start_figures(result, tmp, formats=("png", "svg") if svg else ("png",),
+                                    robots=robot_figures, progress=progress)
         if recorded:
-            result.to_csv(tmp / "trajectory.csv")
+            _write_csv(result, tmp / "trajectory.csv", progress)
             result.leader_to_csv(tmp / "leader.csv")
         if result.final:
             _write_final(result, tmp / "final.csv")
@@ -68,17 +78,38 @@ def write_run(result, out, *, plots: bool = True, summary: list | None = None,
         if metrics is not None:
             (tmp / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n",
                                               encoding="utf-8")
-        if plots and len(result.t) > 1:
-            from .plots import save_figures
-
-            save_figures(result, tmp, formats=("png", "svg"), robots=robot_figures)
+        if figures is not None:
+            figures.finish()
         if extra is not None:
             extra(tmp)
         if report:
             from .report import write_report
 
-            write_report(tmp, result=result, label=out.resolve())
+            write_report(tmp, result=result, label=out.resolve(), progress=progress)
     return out
+
+
+#: Recordings of more rows than this get the Parquet hint in :func:`large_csv_hint`.
+LARGE_ROWS = 10**6
+
+
+def _write_csv(result, path, progress) -> None:
+    """trajectory.csv with a tqdm bar of its rows (on a terminal, unless ``progress``)."""
+    from tqdm.auto import tqdm
+
+    rows = len(result.t) * len(result.names)
+    with tqdm(total=rows, disable=(None if progress is None else not progress), unit="row",
+              unit_scale=True, desc="trajectory.csv", leave=False) as bar:
+        result.to_csv(path, progress=bar.update)
+
+
+def large_csv_hint(result) -> str | None:
+    """A one-line hint to write Parquet for runs of more than :data:`LARGE_ROWS` rows."""
+    rows = len(result.t) * len(result.names)
+    if rows <= LARGE_ROWS:
+        return None
+    return (f"trajectory.csv has {rows:,} rows; for runs this large, --format parquet "
+            "(extra [parquet]) is smaller and much faster to read back")
 
 
 def existing_ancestor(path) -> Path:

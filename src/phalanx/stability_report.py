@@ -218,12 +218,14 @@ def scenario_sampling_warning(scenario) -> str | None:
     The operating points are those of :func:`operating_points` at the control instants; for
     a run with more than :data:`WARNING_POINTS` (time, robot) points they are thinned evenly
     in time, keeping t = 0, t_end and the first control instant after every breakpoint of the
-    reference (where v_f, omega_f change).
+    reference (where v_f, omega_f change).  None also when a robot runs another law than
+    the paper's (the analysis is of eqs. (11) and (15); docs/laws.md).
     """
     from .feedback import time_grid
+    from .laws.gains import law_arrays
 
     sim = scenario.simulation
-    if sim.mode != "zoh":
+    if sim.mode != "zoh" or law_arrays(scenario) is not None:
         return None
     t = time_grid(sim.t_end, sim.dt)
     keep = max(2, WARNING_POINTS // scenario.n_robots)

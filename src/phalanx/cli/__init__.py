@@ -11,6 +11,8 @@ Each group of commands lives in its own module of this package and exposes
 package is picked up, so adding a command group touches no other file.
 
 Bad input prints one line on stderr and exits with code 2; no traceback, no output folder.
+A bare ``phalanx`` (no command) prints the same command list as ``phalanx --help`` and exits
+with code 0.
 """
 
 from __future__ import annotations
@@ -85,6 +87,10 @@ def _scenario_help(parser) -> None:
 
 def main(argv=None) -> int:
     """Entry point of the ``phalanx`` console script; returns the exit code."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not argv:  # a bare `phalanx`: the command list, as `phalanx --help` prints it
+        build_parser().print_help()
+        return 0
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as exc:  # --help, --version, usage errors (already printed)

@@ -23,13 +23,14 @@ def register(sub) -> None:
     compare = sub.add_parser(
         "compare", help="compare run folders: metrics side by side, overlaid paths",
         description="Print one table with the metrics of every run folder side by side, and "
-        "write the overlay figure compare_paths.png and compare_paths.svg (the paths of "
-        "every run's robots, and their position errors over time).")
+        "write a comparison folder: the overlay figure compare_paths.png and "
+        "compare_paths.svg (the paths of every run's robots, and their position errors over "
+        "time), the table (compare.txt) and its data (compare.json).")
     compare.add_argument("run_dirs", metavar="DIR", nargs="+",
                          help="run folders (at least two)")
     compare.add_argument("--out", metavar="DIR",
-                         help="folder for compare_paths.png/.svg (default: the current "
-                         "folder)")
+                         help="comparison folder (default: out/compare-<run>-<run>...); "
+                         "replaced only if it is empty or was written by phalanx")
     compare.set_defaults(func=cmd_compare)
 
 
@@ -43,14 +44,22 @@ def cmd_report(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from ..compare import compare_runs, load_runs, save_compare_figure
+    from ..atomic import check_replaceable
+    from ..benchmark.output import is_benchmark_folder
+    from ..compare import default_folder, load_runs, write_comparison
 
-    out = Path(args.out) if args.out else Path(".")
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out: {out} exists and is not a folder")
+    if args.run_dirs and all(is_benchmark_folder(d) for d in args.run_dirs):
+        from ..benchmark import compare_benchmarks  # two benchmark folders (docs/benchmark.md)
+
+        if len(args.run_dirs) != 2:
+            raise ValueError("compare: give exactly two benchmark folders")
+        print(compare_benchmarks(*args.run_dirs))
+        return 0
+    if args.out:
+        check_replaceable(Path(args.out))  # before reading the runs
     runs = load_runs(args.run_dirs)
-    table, _ = compare_runs(runs)
-    written = save_compare_figure(runs, out)
+    out = Path(args.out) if args.out else default_folder(runs)
+    table, written = write_comparison(runs, out)
     print(table)
     print(f"wrote {', '.join(str(p) for p in written)}")
     return 0

@@ -25,7 +25,22 @@ def _ros_common(p) -> None:
     p.add_argument("--domain", type=int, metavar="ID",
                    help="DDS domain id, 0..232 (default: $ROS_DOMAIN_ID, else 0)")
     p.add_argument("--stamped", action="store_true",
-                   help="cmd_vel is geometry_msgs/TwistStamped (default: Twist)")
+                   help="the same as --cmd-vel stamped")
+    p.add_argument("--odom-topic", metavar="TEMPLATE",
+                   help="odometry topic, {ns} = the robot's namespace (default {ns}/odom)")
+    p.add_argument("--cmd-vel-topic", metavar="TEMPLATE",
+                   help="command topic (default {ns}/cmd_vel; Jazzy's diff_drive_controller: "
+                   "{ns}/diff_drive_controller/cmd_vel)")
+    p.add_argument("--frame-id", metavar="TEMPLATE",
+                   help="the robot's base frame: TwistStamped's frame_id, odometry's "
+                   "child_frame_id (default {ns}/base_link)")
+    p.add_argument("--live", action="store_true",
+                   help="serve poses and commands on a Foxglove WebSocket server as they "
+                   "happen (extra [live])")
+    p.add_argument("--live-address", default="127.0.0.1", metavar="HOST",
+                   help="with --live: address to serve on (default 127.0.0.1)")
+    p.add_argument("--live-port", type=int, default=8765, metavar="PORT",
+                   help="with --live: port (default 8765; 0: any free one)")
     p.add_argument("--quiet", action="store_true", help="log nothing on stderr")
 
 
@@ -51,6 +66,9 @@ def register(sub) -> None:
     ros.add_argument("--no-predict", action="store_true",
                      help="use odometry poses as they come (default: carry each forward to "
                      "the control instant over its age, from its header stamp)")
+    ros.add_argument("--cmd-vel", choices=("auto", "twist", "stamped"),
+                     help="command type: auto (default: the type of the subscribers DDS "
+                     "discovery reports), geometry_msgs/Twist or TwistStamped")
     ros.add_argument("--summary", metavar="FILE.json",
                      help="write the final state and errors as JSON")
     ros.set_defaults(func=cmd_ros)
@@ -68,6 +86,16 @@ def register(sub) -> None:
     sim.add_argument("--mute-after", type=number, metavar="S",
                      help="stop publishing odometry after S s, still obeying cmd_vel (to test "
                      "a controller's safety stop)")
+    sim.add_argument("--cmd-vel", choices=("twist", "stamped"),
+                     help="command type the simulated robots take (default twist)")
+    sim.add_argument("--cmd-vel-timeout", type=number, metavar="S",
+                     help="commands older than this are dropped and the robot stops, as "
+                     "diff_drive_controller's cmd_vel_timeout (default 0.5; 0: never)")
+    sim.add_argument("--sim-time", action="store_true",
+                     help="stamp everything on the simulation's clock and publish /clock")
+    sim.add_argument("--odom-origin", choices=("world", "start"), default="world",
+                     help="each odom frame is the world frame (default) or the robot's "
+                     "start pose")
     sim.add_argument("--out", metavar="FILE.json",
                      help="write the final poses, commands and errors as JSON")
     sim.set_defaults(func=cmd_ros_sim)
@@ -80,7 +108,15 @@ def register(sub) -> None:
     exp.add_argument("--mcap", action="store_true", help="the same as --format mcap")
     exp.add_argument("--format", choices=EXPORT_FORMATS, help="output format")
     exp.add_argument("--out", metavar="FILE",
-                     help="output file (default DIR/run.mcap or DIR/trajectory.parquet)")
+                     help="output file (default DIR/run.mcap or DIR/trajectory.parquet; "
+                     "Parquet also writes leader.parquet beside it)")
+    exp.add_argument("--start-time", metavar="epoch|now|ISO-8601", default="epoch",
+                     help="MCAP: origin of the stamps (default epoch: the run's times; now; "
+                     "or e.g. 2026-01-31T12:00:00Z)")
+    exp.add_argument("--foxglove-layout", nargs="?", const="", metavar="FILE.json",
+                     help="also write a Foxglove layout for the run's topics (default "
+                     "DIR/foxglove_layout.json): the 3D panel, e_x, e_y, e_theta, V and the "
+                     "commands")
     exp.add_argument("--quiet", action="store_true", help="print nothing on success")
     exp.set_defaults(func=cmd_export)
 
@@ -124,6 +160,26 @@ def _ros_settings(args, scenario) -> dict:
     return {"namespaces": ns, "domain": domain, "file": file}
 
 
+def _robot_topics(args, s, sim: bool = False) -> dict:
+    from ..ros.names import robot_topics
+
+    kind = getattr(args, "cmd_vel", None)
+    if args.stamped:
+        if kind not in (None, "stamped"):
+            raise ValueError(f"--stamped: conflicts with --cmd-vel {kind}")
+        kind = "stamped"
+    topics = robot_topics(s["namespaces"], file=s["file"],
+                          options={"cmd_vel": kind, "odom_topic": args.odom_topic,
+                                   "cmd_vel_topic": args.cmd_vel_topic,
+                                   "frame_id": args.frame_id},
+                          defaults={"cmd_vel": "twist"} if sim else None)
+    if sim:
+        for name, r in topics.items():
+            if r.kind == "auto":
+                raise ValueError(f"{name}: cmd_vel = \"auto\": ros-sim takes twist or stamped")
+    return topics
+
+
 def _log(args, prefix):
     import sys
 
@@ -134,6 +190,17 @@ def _log(args, prefix):
         sys.stderr.write(f"{prefix}: {line}\n")
         sys.stderr.flush()
     return log
+
+
+def _live(args, scenario, log):
+    """The live view of ``ros``/``ros-sim --live``, or None."""
+    if not args.live:
+        return None
+    from ..live import LiveView
+
+    view = LiveView(scenario.names, scenario, address=args.live_address, port=args.live_port)
+    log(f"live view on {view.url} (Foxglove: Open connection > Foxglove WebSocket)")
+    return view
 
 
 def _positive(value, what):
@@ -154,10 +221,17 @@ def cmd_ros(args) -> int:
     _positive(args.t_end, "--t-end")
     from ..ros.bridge import run_bridge
 
-    run_bridge(scenario, s["namespaces"], rate=rate, domain=s["domain"], timeout=timeout,
-               t_end=args.t_end, forever=args.forever, odom_origin=args.odom_origin,
-               predict_odom=not args.no_predict, stamped=args.stamped, summary=args.summary,
-               log=_log(args, "phalanx ros"))
+    topics = _robot_topics(args, s)
+    log = _log(args, "phalanx ros")
+    view = _live(args, scenario, log)
+    try:
+        run_bridge(scenario, s["namespaces"], rate=rate, domain=s["domain"], timeout=timeout,
+                   t_end=args.t_end, forever=args.forever, odom_origin=args.odom_origin,
+                   predict_odom=not args.no_predict, topics=topics, summary=args.summary,
+                   log=log, live=view)
+    finally:
+        if view is not None:
+            view.close()
     return 0
 
 
@@ -171,10 +245,18 @@ def cmd_ros_sim(args) -> int:
     rate = _positive(args.rate, "--rate") or 50.0
     from ..ros.sim import run_sim
 
-    run_sim(scenario, s["namespaces"], rate=rate, domain=s["domain"],
-            duration=args.duration, mute_after=args.mute_after, stamped=args.stamped,
-            out=args.out,
-            log=_log(args, "phalanx ros-sim"))
+    timeout = 0.5 if args.cmd_vel_timeout is None else args.cmd_vel_timeout
+    topics = _robot_topics(args, s, sim=True)
+    log = _log(args, "phalanx ros-sim")
+    view = _live(args, scenario, log)
+    try:
+        run_sim(scenario, s["namespaces"], rate=rate, domain=s["domain"],
+                duration=args.duration, mute_after=args.mute_after, topics=topics,
+                sim_time=args.sim_time, cmd_vel_timeout=timeout,
+                odom_origin=args.odom_origin, out=args.out, log=log, live=view)
+    finally:
+        if view is not None:
+            view.close()
     return 0
 
 
@@ -192,27 +274,45 @@ def cmd_export(args) -> int:
         if fmt not in (None, "mcap"):
             raise ValueError(f"--mcap: conflicts with --format {fmt}")
         fmt = "mcap"
-    if fmt is None:
+    layout = getattr(args, "foxglove_layout", None)
+    if fmt is None and layout is None:
         raise ValueError("export: choose a format: --mcap or --format "
-                         f"{'|'.join(EXPORT_FORMATS)}")
+                         f"{'|'.join(EXPORT_FORMATS)} (or --foxglove-layout)")
     folder = Path(args.folder)
-    out = Path(args.out) if args.out else folder / _DEFAULT_NAMES[fmt]
+    start = getattr(args, "start_time", "epoch")
     if fmt == "mcap":
-        from ..io.mcap import require_mcap, write_mcap
+        from ..io.mcap import require_mcap, start_time_ns, write_mcap
 
+        start_ns = start_time_ns(start)
         require_mcap()
+        out = Path(args.out) if args.out else folder / _DEFAULT_NAMES[fmt]
         result = _load(folder)
-        info = write_mcap(result, out)
+        info = write_mcap(result, out, start_ns=start_ns)
         what = f"{info['messages']} messages on {info['topics']} topics"
-    else:
-        from ..io.parquet import require_pyarrow, write_parquet
+        if not args.quiet:
+            print(f"wrote {out} ({what})")
+    elif fmt == "parquet":
+        from ..io.parquet import require_pyarrow, write_leader_parquet, write_parquet
 
+        if start not in (None, "epoch"):
+            raise ValueError("--start-time: only for --mcap (Parquet keeps the run's t)")
         require_pyarrow()
+        out = Path(args.out) if args.out else folder / _DEFAULT_NAMES[fmt]
         result = _load(folder)
         write_parquet(result, out)
+        lead = write_leader_parquet(result, out.with_name("leader.parquet"))
         what = f"{len(result.t) * len(result.names)} rows"
-    if not args.quiet:
-        print(f"wrote {out} ({what})")
+        if not args.quiet:
+            print(f"wrote {out} ({what})" + (f" and {lead}" if lead else ""))
+    if layout is not None:
+        from ..io.foxglove import write_layout
+        from ..io.mcap import topic_names
+
+        target = Path(layout) if layout else folder / "foxglove_layout.json"
+        names = result.names if fmt else _load(folder).names
+        write_layout(target, topic_names(names))
+        if not args.quiet:
+            print(f"wrote {target} (Foxglove: Layouts > Import from file)")
     return 0
 
 

@@ -33,6 +33,8 @@ def register(sub) -> None:
     run.add_argument("--record", choices=("every", "final", "none"), default="every",
                      help="record every record_dt (default), only t_end, or nothing")
     run.add_argument("--no-plots", action="store_true", help="write data only, no figures")
+    run.add_argument("--svg", action="store_true",
+                     help="also write every figure as SVG (PNG only by default)")
     run.add_argument("--robot-figures", default="12", metavar="N|all",
                      help="per-robot figures for the first N robots (default 12) or all")
     run.add_argument("--settle-band", type=number, metavar="M",
@@ -46,22 +48,47 @@ def register(sub) -> None:
     run.add_argument("--format", choices=("csv", "parquet"), default="csv",
                      help="trajectory format: csv (always written) or also parquet "
                      "(DIR/trajectory.parquet, extra [parquet])")
+    run.add_argument("--live", action="store_true",
+                     help="serve the run on a Foxglove WebSocket server as it plays, paced "
+                     "by --realtime (extra [live]); the run folder is written first")
+    run.add_argument("--realtime", type=number, default=1.0, metavar="X",
+                     help="with --live: run seconds per wall-clock second (default 1)")
+    run.add_argument("--live-address", default="127.0.0.1", metavar="HOST",
+                     help="with --live: address to serve on (default 127.0.0.1)")
+    run.add_argument("--live-port", type=int, default=8765, metavar="PORT",
+                     help="with --live: port (default 8765; 0: any free one)")
     run.add_argument("--quiet", action="store_true", help="print nothing on success")
     run.set_defaults(func=cmd_run)
 
     new = sub.add_parser("new", help="write a commented scenario template",
                          description="Write NAME.toml (or --out FILE), a commented template "
-                         "with every key of the scenario format.")
-    new.add_argument("name", help="scenario name (letters, digits, '-', '_', '.')")
+                         "with every key of the scenario format; its robots start scattered "
+                         "(seeded), so its first run shows the formation converging.")
+    new.add_argument("name", help="scenario name (letters, digits, '-', '_', '.'); a "
+                     "trailing .toml is the file's (`new foo.toml` writes foo.toml)")
     new.add_argument("--out", metavar="FILE", help="file to write (default NAME.toml)")
     new.add_argument("--force", action="store_true", help="overwrite an existing file")
     new.set_defaults(func=cmd_new)
 
-    sub.add_parser("scenarios", help="list the built-in scenarios").set_defaults(
-        func=cmd_scenarios)
+    scen = sub.add_parser("scenarios", help="list the built-in scenarios")
+    scen.add_argument("--profiles", action="store_true",
+                      help="list the robot profiles (profile = \"...\") with their numbers")
+    scen.add_argument("--sources", action="store_true",
+                      help="with --profiles: also the source of every number")
+    scen.set_defaults(func=cmd_scenarios)
 
-    check = sub.add_parser("check", help="validate a scenario file without running it")
+    check = sub.add_parser("check", help="validate a scenario file without running it",
+                           description="Validate a scenario file. With --deploy, also run "
+                           "it and screen the run as the Robotarium screens experiments: "
+                           "commands beyond the robots' limits, wheel saturation, "
+                           "collisions, robots leaving the arena (exit code 1 on failure).")
     check.add_argument("scenario", help="built-in scenario name or path to a .toml file")
+    check.add_argument("--deploy", action="store_true",
+                       help="run the scenario and pass or fail it for real robots (their "
+                       "profiles); one line per failure; exit code 1 when it fails")
+    check.add_argument("--arena", metavar="X,Y,W,H",
+                       help="with --deploy: the arena rectangle, m (lower-left corner, width, "
+                       "height); default: the robots' profile's (gritsbot: the Robotarium's)")
     check.set_defaults(func=cmd_check)
 
 
@@ -118,11 +145,44 @@ def cmd_run(args) -> int:
 
     for line in reference_warnings(scenario):  # a reference that no robot can follow
         print(line, file=sys.stderr)
-    with _spool(scenario, args.record, out) as record_dir:
-        result = simulate(scenario, engine=args.engine, record=args.record,
-                          record_dir=record_dir, progress=None)
-        _finish_run(args, scenario, result, out)
+    from ..scenarios.realism import scenario_warnings
+
+    for line in scenario_warnings(scenario):  # no-op events, colliding MuJoCo bodies
+        print(line, file=sys.stderr)
+    view = _live_view(args, scenario)
+    try:
+        with _spool(scenario, args.record, out) as record_dir:
+            result = simulate(scenario, engine=args.engine, record=args.record,
+                              record_dir=record_dir, progress=None)
+            _finish_run(args, scenario, result, out)
+        if view is not None:
+            from ..live import replay
+
+            replay(view, result, realtime=args.realtime)
+    finally:
+        if view is not None:
+            view.close()
     return 0
+
+
+def _live_view(args, scenario):
+    """``run --live``: the Foxglove server (started before the simulation, so that a viewer
+    can connect), or None."""
+    if not getattr(args, "live", False):
+        return None
+    if args.record != "every":
+        raise ValueError("--live: needs --record every (it plays the recorded samples)")
+    if not (args.realtime > 0):
+        raise ValueError(f"--realtime: must be > 0, got {args.realtime!r}")
+    import sys
+
+    from ..live import LiveView
+
+    view = LiveView(scenario.names, scenario, address=args.live_address, port=args.live_port)
+    if not args.quiet:
+        print(f"live view on {view.url} (Foxglove: Open connection > Foxglove WebSocket)",
+              file=sys.stderr, flush=True)
+    return view
 
 
 #: Recordings larger than this (bytes) are streamed to disk during the run, not kept in memory.
@@ -155,12 +215,13 @@ def _finish_run(args, scenario, result, out) -> None:
     from ..results import format_summary, summary_rows
     from ..rundir import write_run
 
-    rows = summary_rows(result) if len(result.t) else None
+    # one settling band for the summary, metrics.json and the report (--settle-band or the file's)
+    rows = summary_rows(result, args.settle_band) if len(result.t) else None
     metrics = compute_metrics(result, settle_band=args.settle_band,
-                              robot_radius=args.robot_radius) if len(result.t) > 1 else None
+                              robot_radius=args.robot_radius) if len(result.t) else None
     figures = _robot_figures(args.robot_figures)
     write_run(result, out, plots=not args.no_plots, summary=rows, robot_figures=figures,
-              metrics=metrics, report=args.report,
+              metrics=metrics, report=args.report, svg=args.svg,
               extra=_exports(result, args.mcap, args.format) if len(result.t) else None)
     if not args.quiet:
         sim = scenario.simulation
@@ -171,6 +232,11 @@ def _finish_run(args, scenario, result, out) -> None:
         if metrics is not None:
             print()
             print(format_metrics(metrics))
+        from ..rundir import large_csv_hint
+
+        hint = large_csv_hint(result) if args.format == "csv" else None
+        if hint:
+            print(hint)
         print(f"wrote {out}")
 
 
@@ -206,10 +272,11 @@ def cmd_new(args) -> int:
 
     if not re.fullmatch(r"[A-Za-z0-9_.-]+", args.name):
         raise ValueError(f"name: use letters, digits, '-', '_' or '.', got {args.name!r}")
-    path = Path(args.out) if args.out else Path(f"{args.name}.toml")
+    name = args.name.removesuffix(".toml") or args.name  # `new foo.toml` writes foo.toml
+    path = Path(args.out) if args.out else Path(f"{name}.toml")
     if path.exists() and not args.force:
         raise ValueError(f"{path}: exists; use --force to overwrite it")
-    text = template_text(args.name)
+    text = template_text(name)
     parse_scenario(text, file=str(path))  # the template is always valid
     path.write_text(text, encoding="utf-8")
     print(f"wrote {path}; run it with: phalanx run {path}")
@@ -219,6 +286,11 @@ def cmd_new(args) -> int:
 def cmd_scenarios(args) -> int:
     from ..scenarios import builtin_names, load_scenario
 
+    if args.profiles or args.sources:
+        from ..profiles import profile_table
+
+        print(profile_table(sources=args.sources))
+        return 0
     names = builtin_names()
     width = max(map(len, names))
     for name in names:
@@ -243,4 +315,17 @@ def cmd_check(args) -> int:
 
     for line in reference_warnings(s):  # a reference that no robot can follow
         print(line, file=sys.stderr)
+    from ..scenarios.realism import scenario_warnings
+
+    for line in scenario_warnings(s):  # no-op events, colliding MuJoCo bodies
+        print(line, file=sys.stderr)
+    if args.deploy or args.arena is not None:
+        from ..deploy import check_scenario, parse_arena
+
+        if not args.deploy:
+            raise ValueError("--arena: only with --deploy")
+        report = check_scenario(s, arena=None if args.arena is None else
+                                parse_arena(args.arena))
+        print(report.text())
+        return 0 if report.passed else 1
     return 0

@@ -4,7 +4,10 @@ Per chunk of steps, the virtual leader's samples (and, for changing offsets, the
 their rates) are evaluated with numpy; then one kernel runs, for every robot in parallel and
 every step of the chunk in turn: the virtual robot (eqs. 4-8, with the carried heading offset
 and the direction rule of virtual_robots), the tracking error (9), the law (11), (15), the
-saturation (3), the recording and the exact step of eq. (1).  The formulas are those of the
+saturation (3), the recording and the exact step of eq. (1).  The law is each robot's
+(:mod:`phalanx.laws`, by an index and gain slots: the paper's, Kanayama's, Ramsete and the
+point-ahead law; l-psi tracks the leader's measured pose and runs only in the realistic
+loop).  The formulas are those of the
 numpy functions, in the same order, so the two engines agree to rounding (tested to 1e-12;
 they differ only where libm's atan2 and numpy's arctan2 round differently, by about 1e-14).
 Compiled on first use and cached on disk.
@@ -17,6 +20,7 @@ import math
 import numpy as np
 
 from ..feedback import direction_resets, leader_at
+from ..laws import LAW_NAMES, MAX_GAINS
 from ..offsets import ConstantOffsets
 from ..results import FIELDS
 from ..virtual import _PERPENDICULAR, SPEED_EPS
@@ -26,20 +30,26 @@ __all__ = ["run_zoh"]
 try:
     import numba
 except ImportError as exc:  # pragma: no cover - exercised only without the extra
-    raise ImportError("the numba engine needs numba: pip install 'phalanx[fast]'") from exc
+    from ..errors import install_hint
+
+    raise ImportError(f"the numba engine needs numba: {install_hint('fast')}") from exc
 
 _CHUNK = 1 << 21  # steps x robots per kernel call
 _PARALLEL_MIN = 256  # robots from which the parallel kernel pays off
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
+if LAW_NAMES[:4] != ("paper", "kanayama", "ramsete", "lookahead"):  # pragma: no cover
+    raise ImportError("phalanx.laws: the numba kernel's law indices are out of date")
 
 
-def _robot(i, lead, trig, off, varying, dts, recrow, rrow, rtab, kx, ky, kth, vmax, wmax,
-           sat, x, y, th, phi, out):
+def _robot(i, lead, trig, off, varying, dts, recrow, rrow, rtab, kx, ky, kth, lidx, lg,
+           vmax, wmax, sat, x, y, th, phi, out):
     """Advance robot i over one chunk.  lead: (7, K) leader samples; trig: (2, K) cos and sin
     of the leader's heading; off: (6, K or 1, M) offsets and rates; dts: (K,) step lengths
     (0: no step); recrow: (K,) output row or -1; rrow: (K,) row of rtab ((R, M) bools: where
-    the direction is chosen afresh) or -1 (no reset); per-robot (M,) arrays; out: (14, R, M).
+    the direction is chosen afresh) or -1 (no reset); per-robot (M,) arrays; lidx: (M,) law
+    index (phalanx.laws.LAW_NAMES), lg: (MAX_GAINS, M) gains of the laws with their own
+    keys; out: (14, R, M).
 
     The same formulas as the numpy engine, in the same order, so that the two agree to the
     last bit wherever libm's atan2 and numpy's arctan2 round alike (they differ by 1 ulp on a
@@ -102,9 +112,26 @@ def _robot(i, lead, trig, off, varying, dts, recrow, rrow, rtab, kx, ky, kth, vm
         eth = _PI - a
         if eth <= -_PI:
             eth += _TWO_PI
-        # eqs. (11), (15), then (3)
-        v = kx[i] * ex + vf * math.cos(eth)
-        w = wf + vf * ky[i] * ey + kth[i] * ky[i] * math.sin(eth)
+        # the law: eqs. (11), (15) or one of phalanx.laws (same formulas), then (3)
+        law = lidx[i]
+        if law == 0:
+            v = kx[i] * ex + vf * math.cos(eth)
+            w = wf + vf * ky[i] * ey + kth[i] * ky[i] * math.sin(eth)
+        elif law == 1:  # kanayama
+            v = vf * math.cos(eth) + kx[i] * ex
+            w = wf + vf * (ky[i] * ey + kth[i] * math.sin(eth))
+        elif law == 2:  # ramsete, sinc as numpy.sinc computes it
+            b, zeta = lg[0, i], lg[1, i]
+            kr = 2.0 * zeta * math.sqrt(wf * wf + b * vf * vf)
+            u = eth / _PI
+            yv = _PI * (u if u != 0.0 else 1.0e-20)
+            v = vf * math.cos(eth) + kr * ex
+            w = wf + kr * eth + b * vf * (math.sin(yv) / yv) * ey
+        else:  # lookahead
+            kl, d = lg[0, i], lg[1, i]
+            ca, sa = math.cos(eth), math.sin(eth)
+            v = vf * ca - d * wf * sa + kl * (ex + d * (ca - 1.0))
+            w = (vf * sa + d * wf * ca + kl * (ey + d * sa)) / d
         if sat:
             rv = abs(v) / vmax[i]
             rw = abs(w) / wmax[i]
@@ -137,19 +164,19 @@ _robot_jit = numba.njit(inline="always", cache=True, nogil=True)(_robot)
 
 
 @numba.njit(cache=True, nogil=True)
-def _serial(lead, trig, off, varying, dts, recrow, rrow, rtab, kx, ky, kth, vmax, wmax, sat,
-            x, y, th, phi, out):
+def _serial(lead, trig, off, varying, dts, recrow, rrow, rtab, kx, ky, kth, lidx, lg, vmax,
+            wmax, sat, x, y, th, phi, out):
     for i in range(x.shape[0]):
-        _robot_jit(i, lead, trig, off, varying, dts, recrow, rrow, rtab, kx, ky, kth, vmax,
-                   wmax, sat, x, y, th, phi, out)
+        _robot_jit(i, lead, trig, off, varying, dts, recrow, rrow, rtab, kx, ky, kth, lidx, lg,
+                   vmax, wmax, sat, x, y, th, phi, out)
 
 
 @numba.njit(cache=True, nogil=True, parallel=True)
-def _parallel(lead, trig, off, varying, dts, recrow, rrow, rtab, kx, ky, kth, vmax, wmax,
-              sat, x, y, th, phi, out):
+def _parallel(lead, trig, off, varying, dts, recrow, rrow, rtab, kx, ky, kth, lidx, lg,
+              vmax, wmax, sat, x, y, th, phi, out):
     for i in numba.prange(x.shape[0]):
-        _robot_jit(i, lead, trig, off, varying, dts, recrow, rrow, rtab, kx, ky, kth, vmax,
-                   wmax, sat, x, y, th, phi, out)
+        _robot_jit(i, lead, trig, off, varying, dts, recrow, rrow, rtab, kx, ky, kth, lidx, lg,
+                   vmax, wmax, sat, x, y, th, phi, out)
 
 
 def _flat(a, shape):
@@ -163,6 +190,15 @@ def run_zoh(reference, p, t, rec, pose, t_end, recorder, bar):
     x, y, th = (_flat(a, shape).copy() for a in pose)
     phi = np.zeros(m)
     kx, ky, kth = (_flat(a, shape) for a in (p.k_x, p.k_y, p.k_theta))
+    if p.needs_leader:
+        raise ValueError("engine: the 'l-psi' law tracks the leader's measured pose; it runs "
+                         "in the realistic loop (actual-leader robots), not the numba engine")
+    if p.law_index is None:
+        lidx, lg = np.zeros(m, dtype=np.int64), np.zeros((MAX_GAINS, m))
+    else:
+        lidx = np.ascontiguousarray(np.broadcast_to(p.law_index, shape),
+                                    dtype=np.int64).reshape(-1)
+        lg = np.stack([_flat(a, shape) for a in p.law_gains])
     vmax, wmax = _flat(p.v_max, shape), _flat(p.omega_max, shape)
     sat = bool(p.saturates)
     varying = not isinstance(p.offsets, ConstantOffsets)
@@ -195,7 +231,7 @@ def run_zoh(reference, p, t, rec, pose, t_end, recorder, bar):
             rrow[rows] = np.arange(len(rows))
             rtab = np.ascontiguousarray(flat[rows])
         kernel(lead, trig, off, varying, dt_all[k0:k0 + chunk], recrow, rrow, rtab, kx, ky,
-               kth, vmax, wmax, sat, x, y, th, phi, out)
+               kth, lidx, lg, vmax, wmax, sat, x, y, th, phi, out)
         if out.shape[1]:
             recorder.append({f: out[j].reshape((-1,) + shape) for j, f in enumerate(FIELDS)})
         bar.update(len(tc))

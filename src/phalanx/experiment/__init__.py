@@ -57,6 +57,7 @@ from .measures import (
     _csv_text,
     _markdown,
     case_row,
+    format_brief,
     format_table,
     leader_relative_error,
     slot_result,
@@ -65,8 +66,8 @@ from .measures import (
 
 __all__ = ["CASES", "MODES", "CASE_TITLES", "COLUMNS", "Settings", "base_settings",
            "design_offsets", "case_toml", "case_scenario", "slots", "slot_result",
-           "leader_relative_error", "case_row", "format_table", "figure_case", "run_cases",
-           "run_experiment"]
+           "leader_relative_error", "case_row", "format_table", "format_brief", "figure_case",
+           "run_cases", "run_experiment", "estimate_seconds"]
 
 
 def run_cases(settings: Settings | None = None, progress: bool | None = None,
@@ -87,6 +88,34 @@ def run_cases(settings: Settings | None = None, progress: bool | None = None,
                 out[case][mode] = simulate(case_scenario(case, mode, s))
                 bar.update(1)
     return out
+
+
+#: Seconds to draw and save one case's figure (PNG and SVG), measured on a 2-core machine;
+#: part of :func:`estimate_seconds`.
+FIGURE_SECONDS = 2.0
+
+
+def estimate_seconds(quick: bool = False, settings: Settings | None = None) -> float:
+    """About how long :func:`run_experiment` takes here, s: the first case simulated in both
+    modes over a twentieth of the run (at least 1 s of simulated time), extrapolated to every
+    case by simulated time and robot count, plus :data:`FIGURE_SECONDS` per figure (half of
+    it with ``quick``).  Costs about 5 % of the experiment."""
+    import time
+    from dataclasses import replace
+
+    from ..simulation import simulate
+
+    s = settings or base_settings(quick)
+    cal_t = min(s.t_end, max(1.0, s.t_end / 20))
+    cal = replace(s, t_end=cal_t, event_at=min(s.event_at, cal_t / 2))
+    total = 0.0
+    for mode in MODES:
+        scen = case_scenario(CASES[0], mode, cal)
+        start = time.perf_counter()
+        simulate(scen)
+        per = (time.perf_counter() - start) / (cal_t * scen.n_robots)  # s per robot-second
+        total += sum(per * s.t_end * len(design_offsets(case, s)) for case in CASES)
+    return total + len(CASES) * FIGURE_SECONDS * (0.5 if quick else 1.0)
 
 
 def run_experiment(out, *, quick: bool = False, progress: bool | None = None,

@@ -11,7 +11,7 @@ import numpy as np
 from .cases import CASE_TITLES, Settings, _vec
 
 __all__ = ["COLUMNS", "slots", "slot_result", "leader_relative_error", "case_row",
-           "format_table"]
+           "format_table", "format_brief"]
 
 
 def _offsets_of(result, offsets):
@@ -168,6 +168,36 @@ def format_table(rows: list[dict]) -> str:
         cells += [_fmt(row[k]) for k, _ in _MD]
         out.append("| " + " | ".join(cells) + " |")
     return "\n".join(out)
+
+
+def format_brief(rows: list[dict]) -> str:
+    """The few lines that answer the experiment's question, within 100 columns: per case,
+    the formation's error against its slots in both modes (RMS over robots and time, and the
+    followers' worst at t_end), and which scheme kept the formation better."""
+    by = {(r["case"], r["mode"]): r for r in rows}
+    cases = list(dict.fromkeys(r["case"] for r in rows))
+    head = ("case", "RMS virtual", "RMS actual", "final virtual", "final actual", "better")
+    body = []
+    for case in cases:
+        v, a = by.get((case, "virtual-leader")), by.get((case, "actual-leader"))
+        if v is None or a is None:
+            continue
+        rv, ra = v["position_error_rms"], a["position_error_rms"]
+        ratio = max(rv, ra) / min(rv, ra) if min(rv, ra) > 0 else float("inf")
+        better = "equal" if ratio < 1.05 else ("virtual" if rv < ra else "actual")
+        body.append((CASE_TITLES.get(case, case), _fmt(rv), _fmt(ra),
+                     _fmt(v["followers_final_slot_max"]), _fmt(a["followers_final_slot_max"]),
+                     f"{better} (x{ratio:.3g})" if better != "equal" else "about equal"))
+    widths = [max(len(h), *(len(b[j]) for b in body)) if body else len(h)
+              for j, h in enumerate(head)]
+
+    def line(cells):
+        return "  ".join(c.ljust(w) if j == 0 else c.rjust(w)
+                         for j, (c, w) in enumerate(zip(cells, widths, strict=True)))
+
+    lines = ["formation error vs. the slots (m): RMS over robots and time, and the followers' "
+             "worst at t_end", line(head)]
+    return "\n".join(lines + [line(b) for b in body])
 
 
 def _markdown(rows: list[dict], settings: Settings, quick: bool) -> str:

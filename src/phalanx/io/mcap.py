@@ -9,19 +9,31 @@ topic                       type                              content
 ``/<r>/virtual/pose``       geometry_msgs/msg/PoseStamped     its virtual robot's pose
 ``/<r>/cmd_vel``            geometry_msgs/msg/Twist           the commands: linear.x = v (m/s),
                                                               angular.z = omega (rad/s)
+``/<r>/tracking_error``     geometry_msgs/msg/Vector3Stamped  eq. (9): x = e_x (m), y = e_y (m),
+                                                              z = e_theta (rad)
+``/<r>/lyapunov``           std_msgs/msg/Float64              eq. (13): V (m^2)
 ``/<r>/path``               nav_msgs/msg/Path                 the whole path, once, at t0
 ``/<r>/virtual/path``       nav_msgs/msg/Path                 the virtual robot's whole path
 ``/tf``                     tf2_msgs/msg/TFMessage            every sample: world -> ``<r>``
                                                               and world -> ``<r>/virtual``
 ``/virtual_leader/pose``    geometry_msgs/msg/PoseStamped     the virtual leader (if recorded)
 ``/virtual_leader/path``    nav_msgs/msg/Path                 its whole path
+``/tf_static``              tf2_msgs/msg/TFMessage            once: world -> ``<r>/start``,
+                                                              each robot's start pose
+``/markers``                visualization_msgs/msg/MarkerArray  every sample: bodies, virtual
+                                                              robots, the formation's links,
+                                                              obstacles (:mod:`.markers`)
 ==========================  ================================  ================================
 
 Poses are in the frame ``world`` (z = 0; the heading theta as the rotation about z, quaternion
 (0, 0, sin theta/2, cos theta/2)).  Log, publish and header times are the run's times t in
-nanoseconds (+ ``start_ns``, default 0).  Schemas are the ROS 2 ``.msg`` definitions
-(encoding ``ros2msg``, from :mod:`phalanx.ros.msgdefs`), messages are CDR (XCDR1, little
-endian), chunks zstd-compressed: the ``ros2`` MCAP profile, as ``ros2 bag record`` writes it.
+nanoseconds (+ ``start_ns``, default 0; ``phalanx export --start-time epoch|now|ISO-8601``,
+:func:`start_time_ns`).  Each channel's metadata holds ``offered_qos_profiles`` as rosbag2
+writes it (a YAML list of one profile; reliable, volatile, keep last 10; transient local,
+depth 1 for the topics written once), so ``ros2 bag play`` republishes with that QoS.
+Schemas are the ROS 2 ``.msg`` definitions (encoding ``ros2msg``, from
+:mod:`phalanx.ros.msgdefs`), messages are CDR (XCDR1, little endian), chunks
+zstd-compressed: the ``ros2`` MCAP profile, as ``ros2 bag record`` writes it.
 A metadata record ``phalanx`` holds the scenario name and the robot -> topic-name mapping.
 
 The messages are encoded with numpy, all samples of a topic at once; needs the extra
@@ -36,12 +48,14 @@ import re
 
 import numpy as np
 
+from ..errors import install_hint
 from ..ros.msgdefs import definition
 from ..rundir import atomic_file
 
-__all__ = ["write_mcap", "require_mcap", "topic_names", "INSTALL_HINT"]
+__all__ = ["write_mcap", "require_mcap", "topic_names", "start_time_ns", "qos_yaml",
+           "INSTALL_HINT"]
 
-INSTALL_HINT = "pip install 'phalanx[mcap]'"
+INSTALL_HINT = install_hint("mcap")
 _ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little endian
 _F8, _I4, _U4 = np.dtype("<f8"), np.dtype("<i4"), np.dtype("<u4")
 
@@ -135,6 +149,19 @@ def _twist(v, omega) -> np.ndarray:
     return lay.fill({"v": v, "omega": omega}, len(v))
 
 
+def _vector3_stamped(frame, stamp, x, y, z) -> np.ndarray:
+    lay = _Layout()
+    lay.header(frame)
+    for k in ("x", "y", "z"):
+        lay.num(_F8, k)
+    sec, nsec = stamp
+    return lay.fill({("", "sec"): sec, ("", "nanosec"): nsec, "x": x, "y": y, "z": z}, len(x))
+
+
+def _float64(value) -> np.ndarray:
+    return np.ascontiguousarray(value, dtype=_F8).reshape(-1, 1).view(np.uint8)
+
+
 def _path(frame, stamp, x, y, theta) -> bytes:
     """One nav_msgs/Path of every sample (header stamp: the last sample)."""
     rows = len(x)
@@ -178,6 +205,49 @@ def _tf(frame, stamp, frames: list[tuple[str, tuple]]) -> np.ndarray:
 
 _NOT_TOKEN = re.compile(r"[^A-Za-z0-9_]")
 
+#: rmw's "infinite" duration (RMW_DURATION_INFINITE), as rosbag2 writes it.
+_INFINITE = "{sec: 9223372036, nsec: 854775807}"
+
+
+def qos_yaml(transient_local: bool = False, depth: int = 10) -> str:
+    """``offered_qos_profiles`` as rosbag2 writes it: a YAML list of one QoS profile, the
+    policies as rmw's enum values (history 1 keep_last, reliability 1 reliable, durability
+    1 transient_local / 2 volatile, liveliness 1 automatic)."""
+    return (f"- history: 1\n  depth: {int(depth)}\n  reliability: 1\n"
+            f"  durability: {1 if transient_local else 2}\n  deadline: {_INFINITE}\n"
+            f"  lifespan: {_INFINITE}\n  liveliness: 1\n"
+            f"  liveliness_lease_duration: {_INFINITE}\n"
+            "  avoid_ros_namespace_conventions: false\n")
+
+
+def start_time_ns(text) -> int:
+    """``--start-time``: ``epoch`` (0: stamps are the run's times), ``now`` (this
+    computer's clock) or an ISO-8601 date and time (UTC unless it names a time zone), as
+    nanoseconds since the Unix epoch; ValueError otherwise."""
+    import datetime as dt
+    import time
+
+    if isinstance(text, int | np.integer) and not isinstance(text, bool):
+        value = int(text)
+    elif text in (None, "epoch"):
+        value = 0
+    elif text == "now":
+        value = time.time_ns()
+    else:
+        try:
+            when = dt.datetime.fromisoformat(str(text))
+        except ValueError:
+            raise ValueError(f"--start-time: expected epoch, now or an ISO-8601 time such as "
+                             f"2026-01-31T12:00:00Z, got {text!r}") from None
+        if when.tzinfo is None:
+            when = when.replace(tzinfo=dt.UTC)
+        delta = when - dt.datetime(1970, 1, 1, tzinfo=dt.UTC)
+        value = (delta.days * 86_400 + delta.seconds) * 1_000_000_000 + (
+            delta.microseconds * 1000)
+    if value < 0:
+        raise ValueError(f"--start-time: before 1970-01-01 (the stamps' epoch): {text!r}")
+    return value
+
 
 def topic_names(names) -> dict:
     """Robot name -> a distinct valid ROS 2 name token for its topics and frames (other
@@ -195,7 +265,8 @@ def topic_names(names) -> dict:
     return out
 
 
-def write_mcap(result, path, *, frame_id: str = "world", start_ns: int = 0) -> dict:
+def write_mcap(result, path, *, frame_id: str = "world", start_ns: int = 0,
+               markers: bool = True) -> dict:
     """Write ``result`` (a :class:`~phalanx.results.Result`, e.g. from
     :func:`phalanx.rundir.load_run` or :func:`phalanx.simulate`) to the MCAP file ``path``.
 
@@ -223,7 +294,8 @@ def write_mcap(result, path, *, frame_id: str = "world", start_ns: int = 0) -> d
              (stamps_ns % 1_000_000_000).astype(np.int64))
     tokens = topic_names(result.names)
     d = {f: np.asarray(result.data[f], dtype=float) for f in
-         ("x", "y", "theta", "x_ref", "y_ref", "theta_ref", "v", "omega")}
+         ("x", "y", "theta", "x_ref", "y_ref", "theta_ref", "v", "omega", "e_x", "e_y",
+          "e_theta", "V")}
 
     # (topic, schema, payloads: (T, L) array or bytes for one message at t0)
     streams = []
@@ -237,6 +309,9 @@ def write_mcap(result, path, *, frame_id: str = "world", start_ns: int = 0) -> d
             (f"/{r}/virtual/pose", "geometry_msgs/msg/PoseStamped",
              _pose_stamped(frame_id, stamp, *ref)),
             (f"/{r}/cmd_vel", "geometry_msgs/msg/Twist", _twist(d["v"][:, i], d["omega"][:, i])),
+            (f"/{r}/tracking_error", "geometry_msgs/msg/Vector3Stamped", _vector3_stamped(
+                r, stamp, d["e_x"][:, i], d["e_y"][:, i], d["e_theta"][:, i])),
+            (f"/{r}/lyapunov", "std_msgs/msg/Float64", _float64(d["V"][:, i])),
             (f"/{r}/path", "nav_msgs/msg/Path", _path(frame_id, stamp, *act)),
             (f"/{r}/virtual/path", "nav_msgs/msg/Path", _path(frame_id, stamp, *ref)),
         ]
@@ -249,6 +324,23 @@ def write_mcap(result, path, *, frame_id: str = "world", start_ns: int = 0) -> d
                     ("/virtual_leader/path", "nav_msgs/msg/Path", _path(frame_id, stamp, *pose))]
         frames.append(("virtual_leader", pose))
     streams.append(("/tf", "tf2_msgs/msg/TFMessage", _tf(frame_id, stamp, frames)))
+    first = (stamp[0][:1], stamp[1][:1])
+    starts = [(f"{tokens[n]}/start", tuple(d[k][:1, i] for k in ("x", "y", "theta")))
+              for i, n in enumerate(result.names)]
+    streams.append(("/tf_static", "tf2_msgs/msg/TFMessage",
+                    _ENCAPSULATION + _tf(frame_id, first, starts).tobytes()))
+    if markers:
+        from .markers import body_length, links, marker_arrays
+
+        n = len(result.names)
+        has_lead = any(f == "virtual_leader" for f, _ in frames)
+        pairs = links(result.scenario, result.names, has_lead)
+        lead_pose = frames[-1][1] if has_lead else None
+        obstacles = tuple(getattr(result.scenario, "obstacles", None) or ())
+        streams.append(("/markers", "visualization_msgs/msg/MarkerArray", marker_arrays(
+            frame_id, stamp, [frames[2 * i][1] for i in range(n)],
+            [frames[2 * i + 1][1] for i in range(n)], lead_pose, pairs, obstacles,
+            body_length(d["x"][0], d["y"][0]))))
 
     count = 0
     with atomic_file(path) as tmp:
@@ -261,8 +353,10 @@ def write_mcap(result, path, *, frame_id: str = "world", start_ns: int = 0) -> d
                 if schema not in schemas:
                     schemas[schema] = writer.register_schema(
                         name=schema, encoding="ros2msg", data=definition(schema).encode())
-                cid = writer.register_channel(topic=topic, message_encoding="cdr",
-                                              schema_id=schemas[schema])
+                once = isinstance(payload, bytes)
+                cid = writer.register_channel(
+                    topic=topic, message_encoding="cdr", schema_id=schemas[schema],
+                    metadata={"offered_qos_profiles": qos_yaml(once, 1 if once else 10)})
                 channels.append((cid, payload))
             scen = result.scenario
             writer.add_metadata("phalanx", {

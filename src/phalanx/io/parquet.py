@@ -2,8 +2,11 @@
 
 ``t`` (float64, s), ``robot`` (string), then :data:`phalanx.results.FIELDS` (float64): long
 format, one row per robot per recorded time, time-major as in the CSV.  The file's schema
-metadata ``phalanx`` (JSON) holds the scenario name, the robot names and the mode.  Needs the
-extra ``[parquet]`` (``pip install 'phalanx[parquet]'``: pyarrow).
+metadata ``phalanx`` (JSON) holds the scenario name, the robot names and the mode; each
+field's metadata ``unit`` its SI unit (:data:`UNITS`, as in docs/equations.md) and
+``description`` its meaning.  :func:`write_leader_parquet` writes the virtual leader
+(``leader.parquet``: ``t`` and :data:`phalanx.results.LEADER_FIELDS`, as leader.csv).  Needs
+the extra ``[parquet]`` (``pip install 'phalanx[parquet]'``: pyarrow).
 """
 
 from __future__ import annotations
@@ -13,12 +16,45 @@ from pathlib import Path
 
 import numpy as np
 
-from ..results import FIELDS, Result
+from ..errors import install_hint
+from ..results import FIELDS, LEADER_FIELDS, Result
 from ..rundir import atomic_file
 
-__all__ = ["write_parquet", "read_parquet", "require_pyarrow", "INSTALL_HINT"]
+__all__ = ["write_parquet", "write_leader_parquet", "read_parquet", "require_pyarrow",
+           "UNITS", "INSTALL_HINT"]
 
-INSTALL_HINT = "pip install 'phalanx[parquet]'"
+INSTALL_HINT = install_hint("parquet")
+
+#: Column -> (SI unit, meaning); "" for no unit.
+UNITS = {
+    "t": ("s", "time"), "robot": ("", "robot name"),
+    "x": ("m", "robot position x (world frame)"), "y": ("m", "robot position y"),
+    "theta": ("rad", "robot heading"),
+    "x_ref": ("m", "virtual robot position x"), "y_ref": ("m", "virtual robot position y"),
+    "theta_ref": ("rad", "virtual robot heading"),
+    "v": ("m/s", "linear velocity command"), "omega": ("rad/s", "angular velocity command"),
+    "v_ref": ("m/s", "virtual robot speed"), "omega_ref": ("rad/s", "virtual robot turn rate"),
+    "e_x": ("m", "tracking error, robot body frame x (eq. 9)"),
+    "e_y": ("m", "tracking error, robot body frame y (eq. 9)"),
+    "e_theta": ("rad", "heading error (eq. 9)"), "V": ("m^2", "Lyapunov function (eq. 13)"),
+}
+_LEADER_UNITS = {"t": ("s", "time"), "x": ("m", "virtual leader position x"),
+                 "y": ("m", "virtual leader position y"),
+                 "theta": ("rad", "virtual leader heading"),
+                 "v": ("m/s", "virtual leader speed"),
+                 "omega": ("rad/s", "virtual leader turn rate")}
+
+
+def _field(pa, name, arr, units):
+    unit, what = units.get(name, ("", ""))
+    return pa.field(name, arr.type, metadata={"unit": unit, "description": what})
+
+
+def _table(pa, columns: dict, units: dict, meta: dict):
+    arrays = list(columns.values())
+    schema = pa.schema([_field(pa, k, a, units) for k, a in columns.items()],
+                       metadata={"phalanx": json.dumps(meta)})
+    return pa.Table.from_arrays(arrays, schema=schema)
 
 
 def require_pyarrow():
@@ -51,7 +87,30 @@ def write_parquet(result, path, *, compression: str = "zstd") -> Path:
     scen = result.scenario
     meta = {"scenario": getattr(scen, "name", None), "robots": list(result.names),
             "mode": result.mode}
-    table = pa.table(columns).replace_schema_metadata({"phalanx": json.dumps(meta)})
+    table = _table(pa, columns, UNITS, meta)
+    path = Path(path)
+    with atomic_file(path) as tmp:
+        pq.write_table(table, tmp, compression=compression)
+    return path
+
+
+def write_leader_parquet(result, path, *, compression: str = "zstd") -> Path | None:
+    """Write the virtual leader of ``result`` (``t`` and
+    :data:`~phalanx.results.LEADER_FIELDS`, float64, one row per recorded time) to
+    ``path``; None (and nothing written) when the run has no virtual leader recorded."""
+    pq = require_pyarrow()
+    import pyarrow as pa
+
+    lead = result.leader or {}
+    t = np.asarray(result.t, dtype=float)
+    if not all(f in lead and np.shape(lead[f]) == t.shape for f in LEADER_FIELDS):
+        return None
+    columns = {"t": pa.array(t)}
+    for f in LEADER_FIELDS:
+        columns[f] = pa.array(np.asarray(lead[f], dtype=float))
+    scen = result.scenario
+    table = _table(pa, columns, _LEADER_UNITS,
+                   {"scenario": getattr(scen, "name", None), "what": "virtual leader"})
     path = Path(path)
     with atomic_file(path) as tmp:
         pq.write_table(table, tmp, compression=compression)

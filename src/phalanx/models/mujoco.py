@@ -70,7 +70,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, install_hint
 from ..kinematics import wrap_angle
 from .diffdrive import PRESETS, DiffDrive, saturate_wheels, wheel_speeds
 from .mjcf import mjcf_text
@@ -79,7 +79,7 @@ from .unicycle import Unicycle
 __all__ = ["MujocoDiffDrive", "MujocoHandle", "MujocoSim", "import_mujoco"]
 
 _MIROSOT = PRESETS["mirosot"]
-_INSTALL = "pip install 'phalanx[physics]'"
+_INSTALL = install_hint("physics")
 
 
 def import_mujoco():

@@ -23,7 +23,7 @@ __all__ = ["write_report", "render_report", "render_dict"]
 MAX_TABLE_ROBOTS = 100  # rows of the scenario's robots table
 _SPEEDS = (0.25, 0.5, 1, 2, 5, 10, 20, 50, 100)
 
-def _scenario_section(result, info: dict, n_samples: int) -> str:
+def _scenario_section(result, info: dict, n_samples: int, settings=None) -> str:
     s = result.scenario
     if s is None:
         rows = [("name", info.get("name", "\u2013"), ""),
@@ -46,7 +46,9 @@ def _scenario_section(result, info: dict, n_samples: int) -> str:
                 ("robots", s.n_robots, "")]
     g = s.controller
     gains = [("k_x", g.k_x, "1/s"), ("k_y", g.k_y, "1/m\u00b2"),
-             ("k_theta", g.k_theta, "m\u00b2/s")]
+             ("k_theta", g.k_theta, "m\u00b2/s")] if s.law == "paper" else [
+        ("law", s.law, "")] + [(k.name, getattr(g, k.name), k.unit)
+                               for k in _law_keys(s.law)]
     if s.limits is None:
         limits = "<p>No <code>[limits]</code>: no saturation.</p>"
     else:
@@ -74,10 +76,17 @@ def _scenario_section(result, info: dict, n_samples: int) -> str:
                   '<div class="scroll"><table><tr><th>#</th><th>at (s)</th>'
                   f"<th>duration (s)</th></tr>{rows}</table></div>"]
     m = s.metrics
+    got = settings if isinstance(settings, dict) else {}  # the run's, as metrics.json holds
     parts += ['<h3 id="scenario-metrics">Metric settings</h3>',
-              _plain_table([("settle_band", m.settle_band, "m"),
-                            ("robot_radius", m.robot_radius, "m")])]
+              _plain_table([("settle_band", got.get("settle_band", m.settle_band), "m"),
+                            ("robot_radius", got.get("robot_radius", m.robot_radius), "m")])]
     return "\n".join(parts)
+
+
+def _law_keys(name: str):
+    from ..laws import LAWS
+
+    return LAWS[name].gain_keys
 
 
 def _robots_table(s, own: bool, limit: int = MAX_TABLE_ROBOTS) -> str:
@@ -150,7 +159,9 @@ def _figure_captions(names) -> dict:
                       "the robots (solid)",
              "pose": "pose of {robot} against its virtual robot",
              "velocities": "commanded v and omega of {robot} against its virtual robot's v_f "
-                           "and omega_f"}
+                           "and omega_f",
+             "errors": "tracking errors of every robot: |(e_x, e_y)| (m, log scale) and "
+                       "e_theta (rad) against time (eq. 9)"}
     caps = {}
     for stem, kind, robot in figures:
         safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in stem)
@@ -226,18 +237,31 @@ def _replay_parts(result) -> dict:
 
 # -- the page ------------------------------------------------------------------------------
 
-def render_report(run_dir, *, result=None, exclude=(), label=None) -> str:
+def render_report(run_dir, *, result=None, exclude=(), label=None,
+                  progress: bool | None = None) -> str:
     """The report of the run folder ``run_dir`` as one HTML string (``result``: the run as
     already read, to save reading it again; ``exclude``: file names to leave out, such as the
     report itself; ``label``: the folder's name to show, if not ``run_dir`` itself, e.g.
-    while the folder is being written under a temporary name)."""
+    while the folder is being written under a temporary name; ``progress``: a tqdm bar of
+    the report's parts on stderr, None: only on a terminal)."""
+    from tqdm.auto import tqdm
+
+    with tqdm(total=5, disable=(None if progress is None else not progress), unit="part",
+              desc="report", leave=False) as bar:
+        return _render(run_dir, result, exclude, label, bar)
+
+
+def _render(run_dir, result, exclude, label, bar) -> str:
     from .. import __version__
 
     folder = Path(run_dir)
+    bar.set_postfix_str("reading the run", refresh=True)
     if result is None:
         result = read_run(folder)
     elif not folder.is_dir():
         raise ValueError(f"{folder}: no such run folder")
+    bar.update(1)
+    bar.set_postfix_str("metrics", refresh=False)
     info = run_info(folder)
     skip = set(exclude)
     name = result.scenario.name if result.scenario is not None else info.get("name",
@@ -248,6 +272,8 @@ def render_report(run_dir, *, result=None, exclude=(), label=None) -> str:
         metrics, metrics_source = run_metrics(folder, result)
     except ValueError as exc:
         metrics, metrics_source = {}, f"not available: {exc}"
+    bar.update(1)
+    bar.set_postfix_str("stability", refresh=False)
     try:
         stability, stability_note = run_stability(result)
     except ValueError as exc:
@@ -257,7 +283,11 @@ def render_report(run_dir, *, result=None, exclude=(), label=None) -> str:
         stability_html, stability_toc = render_dict(stability, id_prefix="stability-")
     else:
         stability_html, stability_toc = "", []
+    bar.update(1)
+    bar.set_postfix_str("figures", refresh=False)
     figures, n_figures = _figures_section(folder, result.names, skip)
+    bar.update(1)
+    bar.set_postfix_str("replay", refresh=False)
 
     def sub(items):
         if not items:
@@ -284,7 +314,7 @@ def render_report(run_dir, *, result=None, exclude=(), label=None) -> str:
                    f"{format_value(float(result.t[-1]))} s, mode {result.mode}; run folder "
                    f"{label or folder.resolve()}; generated {now} by phalanx {__version__}"),
         "toc": toc,
-        "scenario": _scenario_section(result, info, len(result.t)),
+        "scenario": _scenario_section(result, info, len(result.t), metrics.get("settings")),
         "figures": figures,
         "metrics_source": _e(metrics_source),
         "metrics": metrics_html or '<p class="note">(no metrics)</p>',
@@ -293,22 +323,25 @@ def render_report(run_dir, *, result=None, exclude=(), label=None) -> str:
         "files": _files_section(folder, skip),
         **_replay_parts(result),
     }
+    bar.update(1)
     return _fill(_template(), values)
 
 
-def write_report(run_dir, out=None, *, result=None, label=None) -> Path:
+def write_report(run_dir, out=None, *, result=None, label=None,
+                 progress: bool | None = None) -> Path:
     """Write the self-contained HTML report of the run folder ``run_dir`` to ``out``
     (default ``run_dir/report.html``; a folder means ``out/report.html``), atomically;
     returns the path written.  ``result``: the run, if already read (skips reading the
     folder's trajectory again); ``label``: the folder name to show (see render_report).
-    Raises ValueError when ``run_dir`` is not a run folder."""
+    ``progress``: see :func:`render_report`.  Raises ValueError when ``run_dir`` is not a
+    run folder."""
     folder = Path(run_dir)
     out = folder / "report.html" if out is None else Path(out)
     if out.is_dir():
         out = out / "report.html"
     same = out.parent.resolve() == folder.resolve() if folder.is_dir() else False
     text = render_report(folder, result=result, exclude=(out.name,) if same else (),
-                         label=label)
+                         label=label, progress=progress)
     with atomic_file(out) as tmp:
         tmp.write_text(text, encoding="utf-8", newline="\n")
     return out

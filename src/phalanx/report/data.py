@@ -24,7 +24,7 @@ __all__ = ["read_run", "run_info", "run_metrics", "run_stability", "summary_metr
 
 #: Units of the fallback summary (see :func:`phalanx.results.summary_rows`).
 SUMMARY_UNITS = {"initial_error": "m", "final_error": "m", "max_abs_omega": "rad/s",
-                 "settle_time": "s"}
+                 "settle_time": "s", "settle_band": "m"}
 
 
 def read_run(folder):
@@ -80,10 +80,11 @@ def _optional(module: str):
 
 def summary_metrics(result) -> dict:
     """The run summary of :func:`phalanx.results.summary_rows`, nested like the metrics."""
-    from ..results import SETTLE_BAND, summary_rows
+    from ..results import resolve_settle_band, summary_rows
 
-    rows = summary_rows(result)
-    return {"settings": {"settle_band": SETTLE_BAND},
+    band = resolve_settle_band(None, result.scenario)  # the run's one band, as metrics.json
+    rows = summary_rows(result, band)
+    return {"settings": {"settle_band": band},
             "units": {"settle_band": "m", **SUMMARY_UNITS},
             "robots": {r["robot"]: {k: v for k, v in r.items() if k != "robot"}
                        for r in rows}}

@@ -36,6 +36,18 @@ def _label(key) -> str:
     return text[:1].upper() + text[1:] if text else str(key)
 
 
+def _key_th(key, extra: str = "") -> str:
+    """A row heading for a metric key: its words (:mod:`phalanx.labels`) with the key as a
+    tooltip for known metrics, else the key itself."""
+    from ..labels import NAMES
+
+    parts = str(key).split(".")
+    if not any(p in NAMES for p in parts):
+        return f'<th scope="row">{_e(key)}{extra}</th>'
+    words = ".".join(NAMES.get(p, p) for p in parts)
+    return f'<th scope="row" title="{_e(key)}">{_e(words)}{extra}</th>'
+
+
 def _slug(text: str) -> str:
     return re.sub(r"[^a-z0-9]+", "-", str(text).lower()).strip("-") or "section"
 
@@ -78,7 +90,7 @@ def _kv_table(items, units, path: tuple) -> str:
         rows.append((key, value, unit))
     head = "<tr><th>quantity</th><th>value</th>" + ("<th>unit</th>" if any_unit else "") + \
         "</tr>"
-    body = "".join(f"<tr><th scope=\"row\">{_e(k)}</th>{_cell(v)}"
+    body = "".join(f"<tr>{_key_th(k)}{_cell(v)}"
                    + (f"<td>{_e(u)}</td>" if any_unit else "") + "</tr>"
                    for k, v, u in rows)
     return f'<div class="scroll"><table class="kv">{head}{body}</table></div>'
@@ -96,12 +108,13 @@ def _records_table(records: dict, units, path: tuple) -> str:
         any_unit = any(unit.values())
         head += ("<th>unit</th>" if any_unit else "") + "</tr>"
         body = "".join(
-            f'<tr><th scope="row">{_e(names[c])}</th>'
+            f"<tr>{_key_th(names[c])}"
             + "".join(_cell(f.get(c)) for f in flat.values())
             + (f"<td>{_e(unit[c])}</td>" if any_unit else "") + "</tr>" for c in cols)
     else:
-        head = "<tr><th></th>" + "".join(f"<th>{_e(names[c])}{_unit_span(unit[c])}</th>"
-                                         for c in cols) + "</tr>"
+        head = "<tr><th></th>" + "".join(
+            _key_th(names[c], _unit_span(unit[c])).replace(' scope="row"', "")
+            for c in cols) + "</tr>"
         body = "".join(f'<tr><th scope="row">{_e(k)}</th>'
                        + "".join(_cell(f.get(c)) for c in cols) + "</tr>"
                        for k, f in flat.items())

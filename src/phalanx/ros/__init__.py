@@ -16,9 +16,11 @@ package), imported only when a bridge or simulator starts.
 
 from __future__ import annotations
 
+from ..errors import install_hint
+
 __all__ = ["require_cyclonedds"]
 
-INSTALL_HINT = "pip install 'phalanx[ros]'"
+INSTALL_HINT = install_hint("ros")
 
 
 def require_cyclonedds():

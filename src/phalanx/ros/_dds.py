@@ -9,62 +9,110 @@ import threading
 import time
 
 from . import require_cyclonedds
-from .names import dds_topic
 
-__all__ = ["Robots", "StopFlag", "latest", "sleep_until"]
+__all__ = ["Robots", "StopFlag", "latest", "participant", "sleep_until"]
 
 #: Depth of the keep-last histories (ROS 2's default QoS profile: reliable, keep last 10,
 #: volatile).
 DEPTH = 10
 
 
-def _qos(reliable: bool):
+def _qos(reliable: bool, depth: int = DEPTH, transient_local: bool = False):
     from cyclonedds.core import Policy, Qos
     from cyclonedds.util import duration
 
     return Qos(
         Policy.Reliability.Reliable(duration(milliseconds=100)) if reliable
         else Policy.Reliability.BestEffort,
-        Policy.History.KeepLast(DEPTH),
-        Policy.Durability.Volatile,
+        Policy.History.KeepLast(depth),
+        Policy.Durability.TransientLocal if transient_local else Policy.Durability.Volatile,
         Policy.DataRepresentation(use_cdrv0_representation=True),  # XCDR1, as ROS 2
     )
 
 
-class Robots:
-    """One DomainParticipant and, per robot, a reader and a writer.
+def participant(domain: int, log=None):
+    """A DomainParticipant on ``domain`` configured from the ROS 2 environment
+    (:mod:`phalanx.ros.env`), its user data ``enclave=/;`` as ROS 2's.  Returns
+    ``(participant, domain_entity_or_None)``; keep both alive."""
+    from cyclonedds.core import DDSException, Policy, Qos
+    from cyclonedds.domain import Domain, DomainParticipant
 
-    ``read``/``write`` name the ROS 2 topic suffix and the type of each side, e.g. the bridge
-    reads ("odom", Odometry) and writes ("cmd_vel", Twist).  Readers are best-effort (they
-    match reliable and best-effort publishers alike), writers reliable (they match both
-    kinds of subscribers).
+    from .env import domain_config
+
+    config, denv = domain_config()
+    for line in denv.warnings:
+        if log is not None:
+            log(line)
+    dom = None
+    try:
+        if config is not None:
+            try:
+                dom = Domain(domain, config)
+            except DDSException:  # the domain exists in this process already: join it
+                dom = None
+        dp = DomainParticipant(domain, qos=Qos(Policy.Userdata(b"enclave=/;")))
+    except DDSException as exc:
+        uri = os.environ.get("CYCLONEDDS_URI")
+        raise ValueError(f"DDS: cannot join domain {domain}: {exc}"
+                         + (f" (check CYCLONEDDS_URI={uri})" if uri else "")) from None
+    return dp, dom
+
+
+class Robots:
+    """One DomainParticipant and, per robot, a reader and (unless None) a writer.
+
+    ``reads`` and ``writes``: per robot, (ROS 2 topic, IDL type), e.g. the bridge reads
+    ("/tb3_0/odom", Odometry) and writes ("/tb3_0/cmd_vel", Twist).  Readers are best-effort
+    (they match reliable and best-effort publishers alike), writers reliable (they match
+    both kinds of subscribers).  ``node``: the ROS 2 node name announced on
+    ``ros_discovery_info`` (:mod:`phalanx.ros.discovery`).
     """
 
-    def __init__(self, domain: int, namespaces: dict, read, write):
+    def __init__(self, domain: int, names, reads, writes, *, node: str = "phalanx",
+                 log=None):
         require_cyclonedds()
-        from cyclonedds.domain import DomainParticipant
-        from cyclonedds.pub import DataWriter
+        self.names = tuple(names)
+        self.participant, self._domain = participant(domain, log)
+        self.readers = [self._reader(t, k) for t, k in reads]
+        self.writers = [None if w is None else self.writer(*w) for w in writes]
+        self.extra_writers = []
+        self.node = node
+        self._announcer = None
+
+    def _reader(self, ros_topic, kind, reliable=False, depth=DEPTH):
         from cyclonedds.sub import DataReader
         from cyclonedds.topic import Topic
 
-        self.names = tuple(namespaces)
-        self.namespaces = dict(namespaces)
-        from cyclonedds.core import DDSException
+        return DataReader(self.participant, Topic(self.participant, "rt" + ros_topic, kind),
+                          qos=_qos(reliable, depth))
 
-        try:
-            self.participant = DomainParticipant(domain)
-        except DDSException as exc:
-            uri = os.environ.get("CYCLONEDDS_URI")
-            raise ValueError(f"DDS: cannot join domain {domain}: {exc}"
-                             + (f" (check CYCLONEDDS_URI={uri})" if uri else "")) from None
-        (rname, rtype), (wname, wtype) = read, write
-        self.readers, self.writers = [], []
-        for name in self.names:
-            ns = self.namespaces[name]
-            rt = Topic(self.participant, dds_topic(ns, rname), rtype)
-            wt = Topic(self.participant, dds_topic(ns, wname), wtype)
-            self.readers.append(DataReader(self.participant, rt, qos=_qos(False)))
-            self.writers.append(DataWriter(self.participant, wt, qos=_qos(True)))
+    def writer(self, ros_topic, kind, depth: int = DEPTH, transient_local: bool = False):
+        """A reliable writer of ``kind`` on the ROS 2 topic ``ros_topic``."""
+        from cyclonedds.pub import DataWriter
+        from cyclonedds.topic import Topic
+
+        return DataWriter(self.participant, Topic(self.participant, "rt" + ros_topic, kind),
+                          qos=_qos(True, depth, transient_local))
+
+    def add_writer(self, ros_topic, kind, depth: int = DEPTH, transient_local: bool = False):
+        """An extra writer (e.g. /tf, /clock), announced with the others."""
+        w = self.writer(ros_topic, kind, depth, transient_local)
+        self.extra_writers.append(w)
+        return w
+
+    def set_writer(self, i: int, ros_topic, kind):
+        """Create robot ``i``'s writer (once its type is known)."""
+        self.writers[i] = self.writer(ros_topic, kind)
+
+    def announce(self) -> None:
+        """Publish (again) this participant's ROS 2 node and its endpoints on
+        ``ros_discovery_info``."""
+        from .discovery import Announcer
+
+        if self._announcer is None:
+            self._announcer = Announcer(self.participant, self.node)
+        self._announcer.publish(self.readers, [w for w in self.writers if w is not None]
+                                + self.extra_writers)
 
     def take_latest(self) -> list:
         """Per robot, the newest valid sample received since the last call, or None."""
@@ -78,6 +126,8 @@ class Robots:
             left = deadline - time.monotonic()
             if left <= 0:
                 return
+            if w is None:
+                continue
             try:
                 w.wait_for_acks(int(left * 1e9))
             except Exception:  # noqa: BLE001 - a timeout (cyclonedds raises oddly); go on
@@ -85,10 +135,12 @@ class Robots:
 
     def close(self) -> None:
         """Delete every entity (the participant deletes its children)."""
-        self.readers, self.writers = [], []
+        self.readers, self.writers, self.extra_writers = [], [], []
+        self._announcer = None
         participant, self.participant = self.participant, None
         if participant is not None:
             del participant
+        self._domain = None
 
 
 def latest(reader):

@@ -27,6 +27,7 @@ import json
 import math
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +36,6 @@ from ..controller import FormationController
 from ..kinematics import unicycle_step
 from ..simulation import initial_poses
 from ._dds import Robots, StopFlag, sleep_until
-from .names import topic
 
 __all__ = ["run_bridge", "ODOM_ORIGINS", "compose"]
 
@@ -85,15 +85,30 @@ def predict(odom: np.ndarray, now: float, horizon: float) -> np.ndarray:
     return np.column_stack([x, y, th])
 
 
-def _publish(robots, v, omega, stamped: bool) -> None:
-    """Write (v, omega) to every robot's cmd_vel: a Twist, or a TwistStamped (frame
-    ``base_link``, stamped now)."""
+def _publish(robots, v, omega, kinds, frames, stamps) -> None:
+    """Write (v, omega) to every robot's command topic that has a writer: a Twist, or a
+    TwistStamped (``frames[i]``, stamped ``stamps[i]`` s on the robot's odometry clock)."""
     from .types import Header, Twist, TwistStamped, Vector3, stamp
 
-    head = Header(stamp=stamp(time.time()), frame_id="base_link") if stamped else None
-    for writer, vi, wi in zip(robots.writers, v, omega, strict=True):
-        tw = Twist(linear=Vector3(float(vi), 0.0, 0.0), angular=Vector3(0.0, 0.0, float(wi)))
-        writer.write(TwistStamped(header=head, twist=tw) if stamped else tw)
+    for i, writer in enumerate(robots.writers):
+        if writer is None:
+            continue
+        tw = Twist(linear=Vector3(float(v[i]), 0.0, 0.0),
+                   angular=Vector3(0.0, 0.0, float(omega[i])))
+        if kinds[i] == "stamped":
+            writer.write(TwistStamped(header=Header(stamp=stamp(stamps[i]),
+                                                    frame_id=frames[i]), twist=tw))
+        else:
+            writer.write(tw)
+
+
+def command_stamps(odom_stamp, received, now_mono, wall) -> np.ndarray:
+    """Stamps (s) of the commands: on each robot's own odometry clock, the stamp of the
+    newest odometry plus the (monotonic) time since it came in -- so that robots on sim time
+    (``use_sim_time``) or with a skewed clock take the command as fresh; ``wall`` where a
+    robot has sent no odometry yet."""
+    out = odom_stamp + np.maximum(now_mono - received, 0.0)
+    return np.where(np.isfinite(out), out, wall)
 
 
 def _json_list(a):
@@ -103,66 +118,136 @@ def _json_list(a):
 def run_bridge(scenario, namespaces: dict, *, rate: float = 20.0, domain: int = 0,
                timeout: float = 0.5, t_end: float | None = None, forever: bool = False,
                odom_origin: str = "world", predict_odom: bool = True, stamped: bool = False,
-               summary=None, log=_stderr) -> dict:
+               cmd_vel: str | None = None, topics: dict | None = None,
+               check_after: float = 3.0, summary=None, log=_stderr, live=None) -> dict:
     """Run the bridge until ``t_end`` (default the scenario's), a signal or forever.
 
     ``namespaces``: robot name -> ROS 2 namespace (see :mod:`phalanx.ros.names`), every
-    robot of the scenario.  ``rate`` in Hz, ``timeout`` in s.  ``predict_odom``: carry each
-    new odometry pose forward to the control instant along its own reported (v, omega), over
-    its age from its header stamp (see :func:`predict`; needs the robots' clocks synchronized
-    with this computer's, as TF does; off: use the poses as they come).  ``stamped``:
-    publish geometry_msgs/msg/TwistStamped (frame ``base_link``) instead of Twist, for bases
-    whose cmd_vel is stamped.
+    robot of the scenario.  ``topics``: robot name -> :class:`~phalanx.ros.names.RobotTopics`
+    (default: ``<ns>/odom``, ``<ns>/cmd_vel``, frame ``<ns>/base_link``).  ``cmd_vel``:
+    ``auto`` (default: the type of the subscribers that DDS discovery reports on each
+    robot's command topic; Twist if none shows up within ``check_after`` s), ``twist`` or
+    ``stamped`` (geometry_msgs/msg/TwistStamped, stamped on the robot's odometry clock:
+    :func:`command_stamps`); ``stamped=True`` is ``cmd_vel="stamped"``.  ``check_after`` s
+    after the start, one line per robot whose command topic has no subscriber of the type
+    published.  ``rate`` in Hz, ``timeout`` in s.  ``predict_odom``: carry each new odometry
+    pose forward to the control instant along its own reported (v, omega), over its age from
+    its header stamp (see :func:`predict`; needs the robots' clocks synchronized with this
+    computer's, as TF does; off: use the poses as they come).  ``live``: a
+    :class:`~phalanx.live.LiveView` (or anything with its ``update``), fed every control
+    step.
 
     Returns (and writes as JSON to ``summary``, if given) what happened: the stop reason,
     the last time and, per robot, the last pose and the tracking errors of the last update
     at which it had new odometry.
     """
+    from .discovery import Subscriptions, choose_kind, cmd_vel_check, ros_type
+    from .names import CMD_VEL_KINDS, robot_topics
+
     if not (math.isfinite(rate) and rate > 0):
         raise ValueError(f"--rate: must be a positive number of Hz, got {rate!r}")
     if odom_origin not in ODOM_ORIGINS:
         raise ValueError(f"--odom-origin: must be one of {', '.join(ODOM_ORIGINS)}, got "
                          f"{odom_origin!r}")
+    if stamped:
+        if cmd_vel not in (None, "stamped"):
+            raise ValueError(f"--stamped: conflicts with --cmd-vel {cmd_vel}")
+        cmd_vel = "stamped"
+    if cmd_vel is not None and cmd_vel not in CMD_VEL_KINDS:
+        raise ValueError(f"--cmd-vel: expected one of {', '.join(CMD_VEL_KINDS)}, got "
+                         f"{cmd_vel!r}")
     names = scenario.names
     if set(namespaces) != set(names):
         raise ValueError("namespaces: expected one namespace per robot: "
                          f"{', '.join(names)}")
+    ns = {name: namespaces[name] for name in names}
+    if topics is None:
+        topics = robot_topics(ns, options={"cmd_vel": cmd_vel})
+    elif cmd_vel is not None:
+        topics = {k: replace(v, kind=cmd_vel) for k, v in topics.items()}
+    rt = [topics[name] for name in names]
     t_end = float(scenario.simulation.t_end if t_end is None else t_end)
     controller = FormationController(scenario, timeout=timeout)
     origin = np.column_stack(initial_poses(scenario))
     from .types import Odometry, Twist, TwistStamped  # ValueError if cyclonedds is missing
 
-    ns = {name: namespaces[name] for name in names}
+    idl = {"twist": Twist, "stamped": TwistStamped}
     n = len(names)
-    robots = Robots(domain, ns, ("odom", Odometry),
-                    ("cmd_vel", TwistStamped if stamped else Twist))
+    kinds = [r.kind for r in rt]
+    auto = [k == "auto" for k in kinds]
+    frames = [r.frame_id for r in rt]
+    robots = Robots(domain, names, [(r.odom, Odometry) for r in rt],
+                    [None if r.kind == "auto" else (r.cmd_vel, idl[r.kind]) for r in rt],
+                    node="phalanx_ros", log=log)
+    subs = Subscriptions(robots.participant)
+    robots.announce()
+    started = time.monotonic()
+    checked = False
+
+    def discover(final: bool) -> None:
+        """Resolve ``auto`` command types from discovery; at ``final``, Twist for the rest;
+        ``check_after`` s after the start, the warnings."""
+        nonlocal checked
+        subs.poll()
+        changed = False
+        for i in range(n):
+            if kinds[i] != "auto":
+                continue
+            kind = choose_kind(subs.types(rt[i].cmd_vel))
+            if kind is None and not final:
+                continue
+            how = "a subscriber of that type" if kind else "no subscriber yet"
+            kinds[i] = kind or "twist"
+            robots.set_writer(i, rt[i].cmd_vel, idl[kinds[i]])
+            changed = True
+            log(f"{names[i]}: {rt[i].cmd_vel} is {ros_type(idl[kinds[i]].__idl_typename__)} "
+                f"(--cmd-vel auto: {how})")
+        if changed:
+            robots.announce()
+        if not checked and time.monotonic() - started >= check_after:
+            checked = True
+            for i in range(n):
+                line = cmd_vel_check(names[i], rt[i].cmd_vel, kinds[i],
+                                     subs.types(rt[i].cmd_vel), auto=auto[i])
+                if line:
+                    log("warning: " + line)
+
     reason, t, updates = "not started", None, 0
+    pending, received, stamp_of = np.full((n, 6), np.nan), np.full(n, np.nan), None
     fresh_err = np.full((3, n), np.nan)
     period = 1.0 / rate
     with StopFlag() as stop:
         try:
             log(f"{n} robots on DDS domain {domain}, control at {rate:g} Hz, odometry "
-                f"timeout {timeout:g} s, odometry in the {odom_origin} frame"
-                + (", cmd_vel stamped" if stamped else ""))
-            for name in names:
-                log(f"  {name}: {topic(ns[name], 'odom')} -> {topic(ns[name], 'cmd_vel')}")
+                f"timeout {timeout:g} s, odometry in the {odom_origin} frame")
+            for name, r, k in zip(names, rt, kinds, strict=True):
+                log(f"  {name}: {r.odom} -> {r.cmd_vel} ("
+                    + ("type from discovery" if k == "auto" else
+                       f"{ros_type(idl[k].__idl_typename__)}")
+                    + (f", frame {r.frame_id}" if k != "twist" else "") + ")")
             # Warm up (first calls are slower) so that t = 0 is when the first command goes.
             controller.update(0.0, origin)
             controller.reset()
-            (TwistStamped if stamped else Twist)().serialize()  # ~10 ms, once
+            Twist().serialize()  # ~10 ms, once
+            TwistStamped().serialize()
             Odometry.deserialize(Odometry().serialize())
             pending = np.full((n, 6), np.nan)
+            received = np.full(n, np.nan)  # monotonic time each robot's odometry came in
             log("waiting for odometry from every robot (Ctrl-C to stop)")
             next_note = time.monotonic() + 5.0
             while not stop.stopped:
                 got = _odom(robots.take_latest(), n)
                 fresh = np.all(np.isfinite(got[:, :3]), axis=1)
                 pending[fresh] = got[fresh]
+                received[fresh] = time.monotonic()
                 have = np.all(np.isfinite(pending[:, :3]), axis=1)
-                if have.all():
+                late = time.monotonic() - started >= check_after
+                discover(final=late and have.all())
+                if have.all() and "auto" not in kinds:
                     break
                 if time.monotonic() >= next_note:
-                    log("still waiting for " + ", ".join(np.array(names)[~have]))
+                    log("still waiting for " + ", ".join(np.array(names)[~have])
+                        if not have.all() else "still waiting for the cmd_vel subscribers")
                     next_note += 5.0
                 sleep_until(time.monotonic() + period, stop)
             if not stop.stopped:
@@ -171,6 +256,7 @@ def run_bridge(scenario, namespaces: dict, *, rate: float = 20.0, domain: int = 
                 active = np.ones(n, dtype=bool)
                 t0 = time.monotonic()
                 k, odom = 0, pending
+                stamp_of = pending[:, 3].copy()
                 while not stop.stopped:
                     t, wall = time.monotonic() - t0, time.time()
                     if not forever and t > t_end:
@@ -182,8 +268,17 @@ def run_bridge(scenario, namespaces: dict, *, rate: float = 20.0, domain: int = 
                     if odom_origin == "start":
                         poses = compose(origin, poses)
                     v, w = controller.update(t, poses)
-                    _publish(robots, v, w, stamped)
+                    _publish(robots, v, w, kinds, frames,
+                             command_stamps(stamp_of, received,
+                                            time.monotonic(), wall))
+                    if live is not None:
+                        vr, e = controller.virtual, controller.error
+                        live.update(wall, poses, v, w, error=(e.e_x, e.e_y, e.e_theta),
+                                    virtual=None if vr is None else np.column_stack(
+                                        [vr.x, vr.y, vr.theta]))
                     updates += 1
+                    if not checked:
+                        discover(final=True)
                     now_active = controller.active
                     # The errors of the robots with a new pose at this update.
                     fresh_err = np.where(new, np.array(controller.error), fresh_err)
@@ -201,12 +296,17 @@ def run_bridge(scenario, namespaces: dict, *, rate: float = 20.0, domain: int = 
                         deadline = t0 + k * period
                     sleep_until(deadline, stop)
                     odom = _odom(robots.take_latest(), n)
+                    fresh = np.all(np.isfinite(odom[:, :3]), axis=1)
+                    stamp_of[fresh] = odom[fresh, 3]
+                    received[fresh] = time.monotonic()
             if stop.stopped:
                 reason = stop.signal or "signal"
         finally:
             try:
                 zero = np.zeros(n)
-                _publish(robots, zero, zero, stamped)
+                last = pending[:, 3] if stamp_of is None else stamp_of
+                _publish(robots, zero, zero, kinds, frames,
+                         command_stamps(last, received, time.monotonic(), time.time()))
                 robots.wait_for_acks(1.0)
                 log(f"stopped ({reason}): published zero cmd_vel to all {n} robots")
             finally:
@@ -214,7 +314,11 @@ def run_bridge(scenario, namespaces: dict, *, rate: float = 20.0, domain: int = 
     info = {
         "scenario": scenario.name, "robots": list(names), "namespaces": ns, "domain": domain,
         "rate": rate, "timeout": timeout, "odom_origin": odom_origin,
-        "predict_odom": bool(predict_odom), "stamped": bool(stamped), "stop": reason,
+        "predict_odom": bool(predict_odom), "stamped": all(k == "stamped" for k in kinds),
+        "cmd_vel": dict(zip(names, kinds, strict=True)),
+        "topics": {name: {"odom": r.odom, "cmd_vel": r.cmd_vel, "frame_id": r.frame_id}
+                   for name, r in zip(names, rt, strict=True)},
+        "stop": reason,
         "t": t, "updates": updates, "active": [bool(a) for a in controller.active],
         "last_seen": _json_list(controller.last_seen),
         "poses": [_json_list(p) for p in controller.pose],

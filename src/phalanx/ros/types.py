@@ -20,6 +20,15 @@ geometry_msgs/msg/TwistStamped     Header header, Twist twist
 geometry_msgs/msg/TwistWithCovariance Twist twist, float64[36] covariance
 nav_msgs/msg/Odometry              Header header, string child_frame_id,
                                    PoseWithCovariance pose, TwistWithCovariance twist
+geometry_msgs/msg/Transform        Vector3 translation, Quaternion rotation
+geometry_msgs/msg/TransformStamped Header header, string child_frame_id,
+                                   Transform transform
+tf2_msgs/msg/TFMessage             TransformStamped[] transforms
+rosgraph_msgs/msg/Clock            Time clock
+rmw_dds_common/msg/Gid             char[16] data (Jazzy's size; Humble's is 24)
+rmw_dds_common/msg/NodeEntitiesInfo  string node_namespace, string node_name,
+                                   Gid[] reader_gid_seq, Gid[] writer_gid_seq
+rmw_dds_common/msg/ParticipantEntitiesInfo  Gid gid, NodeEntitiesInfo[] node_entities_info_seq
 =================================  =============================================
 
 Importing this module needs cyclonedds (``pip install 'phalanx[ros]'``).
@@ -35,11 +44,13 @@ from . import require_cyclonedds
 require_cyclonedds()
 
 from cyclonedds.idl import IdlStruct  # noqa: E402
-from cyclonedds.idl.types import array, float64, int32, uint32  # noqa: E402
+from cyclonedds.idl.types import array, float64, int32, sequence, uint8, uint32  # noqa: E402
 
 __all__ = ["Time", "Header", "Point", "Quaternion", "Pose", "PoseWithCovariance", "Vector3",
-           "Twist", "TwistStamped", "TwistWithCovariance", "Odometry", "ROS_TYPES", "stamp",
-           "yaw_of", "quaternion_of"]
+           "Twist", "TwistStamped", "TwistWithCovariance", "Odometry", "Transform",
+           "TransformStamped", "TFMessage", "Clock", "Gid", "NodeEntitiesInfo",
+           "ParticipantEntitiesInfo", "ROS_TYPES", "stamp", "seconds_of", "yaw_of",
+           "quaternion_of"]
 
 
 def _zeros36():
@@ -119,6 +130,53 @@ class Odometry(IdlStruct, typename="nav_msgs::msg::dds_::Odometry_"):
     twist: TwistWithCovariance = field(default_factory=TwistWithCovariance)
 
 
+@dataclass
+class Transform(IdlStruct, typename="geometry_msgs::msg::dds_::Transform_"):
+    translation: Vector3 = field(default_factory=Vector3)
+    rotation: Quaternion = field(default_factory=Quaternion)
+
+
+@dataclass
+class TransformStamped(IdlStruct, typename="geometry_msgs::msg::dds_::TransformStamped_"):
+    header: Header = field(default_factory=Header)
+    child_frame_id: str = ""
+    transform: Transform = field(default_factory=Transform)
+
+
+@dataclass
+class TFMessage(IdlStruct, typename="tf2_msgs::msg::dds_::TFMessage_"):
+    transforms: sequence[TransformStamped] = field(default_factory=list)
+
+
+@dataclass
+class Clock(IdlStruct, typename="rosgraph_msgs::msg::dds_::Clock_"):
+    clock: Time = field(default_factory=Time)
+
+
+def _zeros16():
+    return [0] * 16
+
+
+@dataclass
+class Gid(IdlStruct, typename="rmw_dds_common::msg::dds_::Gid_"):
+    data: array[uint8, 16] = field(default_factory=_zeros16)
+
+
+@dataclass
+class NodeEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::NodeEntitiesInfo_"):
+    node_namespace: str = ""
+    node_name: str = ""
+    reader_gid_seq: sequence[Gid] = field(default_factory=list)
+    writer_gid_seq: sequence[Gid] = field(default_factory=list)
+
+
+@dataclass
+class ParticipantEntitiesInfo(IdlStruct,
+                              typename="rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_"):
+    gid: Gid = field(default_factory=Gid)
+    node_entities_info_seq: sequence[NodeEntitiesInfo] = field(default_factory=list)
+
+
 #: ROS 2 message name -> struct.
 ROS_TYPES = {
     "builtin_interfaces/msg/Time": Time,
@@ -132,6 +190,10 @@ ROS_TYPES = {
     "geometry_msgs/msg/TwistStamped": TwistStamped,
     "geometry_msgs/msg/TwistWithCovariance": TwistWithCovariance,
     "nav_msgs/msg/Odometry": Odometry,
+    "geometry_msgs/msg/Transform": Transform,
+    "geometry_msgs/msg/TransformStamped": TransformStamped,
+    "tf2_msgs/msg/TFMessage": TFMessage,
+    "rosgraph_msgs/msg/Clock": Clock,
 }
 
 
@@ -139,6 +201,11 @@ def stamp(seconds: float) -> Time:
     """A builtin_interfaces/Time from seconds (e.g. ``time.time()``), nanosecond resolution."""
     ns = int(round(seconds * 1e9))
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def seconds_of(t) -> float:
+    """Seconds of a builtin_interfaces/Time."""
+    return t.sec + 1e-9 * t.nanosec
 
 
 def quaternion_of(yaw: float) -> Quaternion:

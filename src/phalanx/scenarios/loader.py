@@ -15,11 +15,14 @@ from dataclasses import asdict, replace
 from importlib import resources
 from pathlib import Path
 
+from ..laws import LAWS
+from ..profiles import PROFILE_KEYS
 from .builders import CHANGE_KEYS, FORMATION_KEYS, build_formation, formation_targets, place_starts
 from .paths import PATH_KEYS, PLACEMENT_KEYS, PathSpec
+from .profiled import profile_limits as _profile_limits
+from .profiled import robot_profile as _robot_profile
 from .realism import EVENT_KEYS, FAULT_KEYS, MODEL_KEYS, Event, FaultSpec, ModelSpec
 from .schema import (
-    Gains,
     LeaderSpec,
     Limits,
     MetricsConfig,
@@ -40,7 +43,11 @@ TOP_KEYS = {"name": "string", "description": "string", "simulation": "table",
 SIMULATION_KEYS = {"t_end": "number > 0 (s)", "dt": "number > 0 (s)",
                    "record_dt": "number > 0 (s)", "mode": "'zoh' or 'continuous'",
                    "plant_dt": "number > 0 (s), dividing dt"}
-CONTROLLER_KEYS = {"k_x": "number > 0", "k_y": "number > 0", "k_theta": "number > 0"}
+#: [controller]: ``law`` and the keys of every law (each law allows its own, see
+#: :func:`_controller` and docs/laws.md).
+CONTROLLER_KEYS = {"law": "one of 'paper', 'kanayama', 'ramsete', 'lookahead', 'l-psi'",
+                   **{g.name: f"number > 0 ({g.unit}), law {spec.name!r}"
+                      for spec in reversed(LAWS.values()) for g in spec.gain_keys}}
 LIMITS_KEYS = {"v_max": "number > 0 (m/s)", "omega_max": "number > 0 (rad/s)"}
 LEADER_KEYS = {"start": "[x, y, theta] (m, m, rad)", "repeat": "true or false",
                "segments": "array of {duration, v, omega}"}
@@ -51,7 +58,9 @@ ROBOT_KEYS = {"name": "string", "offset": "[l_x, l_y] (m)",
               "gains": "table {k_x, k_y, k_theta}", "limits": "table {v_max, omega_max}",
               "faults": "table, as [faults]",
               "reference": "'virtual-leader' or 'actual-leader'",
-              "leader": "robot name, for reference = 'actual-leader'"}
+              "leader": "robot name, for reference = 'actual-leader'",
+              "profile": "robot profile name (see `phalanx scenarios --profiles`)",
+              **PROFILE_KEYS}
 
 
 def builtin_names() -> list[str]:
@@ -159,9 +168,7 @@ def _build(data: dict, stem: str, file: str) -> Scenario:
     _check_keys(sim, SIMULATION_KEYS, "simulation", required=("t_end",))
     simulation = _within("simulation", SimulationConfig, **sim)
 
-    ctrl = data.get("controller", {})
-    _check_keys(ctrl, CONTROLLER_KEYS, "controller")
-    controller = _within("controller", Gains, **ctrl)
+    controller = _within("controller", _controller, data.get("controller", {}))
 
     limits = None
     if "limits" in data:
@@ -178,8 +185,14 @@ def _build(data: dict, stem: str, file: str) -> Scenario:
     rule, changes, feedforward, keep = {}, [], True, set()
     if has_formation:
         form = data["formation"]
-        _check_keys(form, FORMATION_KEYS, "formation")
-        robots, rule = _within("formation", build_formation, form)
+        _check_keys(form, FORMATION_KEYS | {"profile": ROBOT_KEYS["profile"]}, "formation")
+        robots, rule = _within("formation", build_formation,
+                               {k: v for k, v in form.items() if k != "profile"})
+        fprofile = form.get("profile")
+        if fprofile is not None:
+            prof = _within("formation", _robot_profile, {"profile": fprofile}, None)
+            robots = [replace(r, profile=prof, limits=_profile_limits(prof, limits))
+                      for r in robots]
         feedforward = form.get("feedforward", True)
         if not isinstance(feedforward, bool):
             raise ScenarioError(f"expected true or false, got {feedforward!r}",
@@ -191,11 +204,14 @@ def _build(data: dict, stem: str, file: str) -> Scenario:
             _check_keys(ch, CHANGE_KEYS, f"formation.changes[{i}]",
                         required=("at", "duration"))
         changes = formation_targets(tables, len(robots))
-        robots = _refine_robots(robots, data.get("robots", []), controller, limits, faults)
+        robots = _refine_robots(robots, data.get("robots", []), controller, limits, faults,
+                                fprofile)
         keep = {r["name"] for r in data.get("robots", []) if r.get("start") == "on-formation"}
     else:
         robots = _explicit_robots(data["robots"], controller, limits, faults)
 
+    if robots and "robot_radius" not in met and all(r.profile is not None for r in robots):
+        metrics = replace(metrics, robot_radius=max(r.profile.radius for r in robots))
     scenario = Scenario(simulation=simulation, leader=leader, robots=tuple(robots),
                         controller=controller, limits=limits, metrics=metrics, name=name,
                         description=description, source=file, changes=tuple(changes),
@@ -267,13 +283,32 @@ def _robot_overrides(rob: dict, controller, limits, faults=None) -> dict:
         base = asdict(faults) if faults is not None else {}
         out["faults"] = _within("faults", FaultSpec, **{**base, **rob["faults"]})
     if "gains" in rob:
-        _check_keys(rob["gains"], CONTROLLER_KEYS, "gains")
-        out["gains"] = _within("gains", Gains, **{**asdict(controller), **rob["gains"]})
+        out["gains"] = _within("gains", _controller, rob["gains"], controller)
     if "limits" in rob:
         _check_keys(rob["limits"], LIMITS_KEYS, "limits")
         base = asdict(limits) if limits is not None else {}
         out["limits"] = _within("limits", Limits, **{**base, **rob["limits"]})
     return out
+
+
+def _controller(table, base=None):
+    """[controller] (or a robot's ``gains`` over the scenario's ``base``): the law's gains,
+    each law with its own keys.  A robot's table of the scenario's law starts from the
+    scenario's values; of another law, from that law's defaults."""
+    from ..laws import law_spec
+    from ..laws.gains import make_gains
+
+    if not isinstance(table, dict):
+        raise ScenarioError(f"expected a table, got {type(table).__name__}")
+    default = "paper" if base is None else base.law
+    law = table.get("law", default)
+    spec = law_spec(law, "law")
+    _check_keys(table, {"law": CONTROLLER_KEYS["law"]} | {
+        g.name: f"number > 0 ({g.unit})" for g in spec.gain_keys}, "")
+    values = {k: v for k, v in table.items() if k != "law"}
+    if base is not None and base.law == spec.name:
+        values = {**base.as_dict(), **values}
+    return make_gains(spec.name, **values)
 
 
 def _start(value):
@@ -286,16 +321,23 @@ def _explicit_robots(robots_data, controller, limits, faults=None) -> list:
     robots = []
     for i, rob in enumerate(robots_data):
         _check_keys(rob, ROBOT_KEYS, f"robots[{i}]", required=("offset",))
-        kwargs = {k: v for k, v in rob.items() if k not in ("gains", "limits", "faults")}
+        kwargs = {k: v for k, v in rob.items()
+                  if k not in ("gains", "limits", "faults", "profile", *PROFILE_KEYS)}
         kwargs.setdefault("name", f"r{i}")
         kwargs["start"] = _start(kwargs.get("start"))
-        kwargs.update(_within(f"robots[{i}]", _robot_overrides, rob, controller, limits,
+        prof = _within(f"robots[{i}]", _robot_profile, rob, None)
+        base = _profile_limits(prof, limits)
+        kwargs.update(_within(f"robots[{i}]", _robot_overrides, rob, controller, base,
                               faults))
+        if prof is not None:
+            kwargs["profile"] = prof
+            kwargs.setdefault("limits", base)
         robots.append(_within(f"robots[{i}]", RobotSpec, **kwargs))
     return robots
 
 
-def _refine_robots(generated: list, robots_data, controller, limits, faults=None) -> list:
+def _refine_robots(generated: list, robots_data, controller, limits, faults=None,
+                   fprofile=None) -> list:
     """[[robots]] next to [formation]: per-robot settings (all but the offset), by name."""
     if not isinstance(robots_data, list):
         raise ScenarioError("expected an array of tables ([[robots]])", "robots")
@@ -315,7 +357,14 @@ def _refine_robots(generated: list, robots_data, controller, limits, faults=None
             raise ScenarioError(f"no robot of the formation is named {name!r}{hint}",
                                 f"robots[{i}].name")
         j = index[name]
-        changes = _within(f"robots[{i}]", _robot_overrides, rob, controller, limits, faults)
+        prof, base = out[j].profile, limits if out[j].profile is None else out[j].limits
+        if "profile" in rob or any(k in rob for k in PROFILE_KEYS):
+            prof = _within(f"robots[{i}]", _robot_profile, rob, fprofile)
+            base = _profile_limits(prof, limits)
+        changes = _within(f"robots[{i}]", _robot_overrides, rob, controller, base, faults)
+        if prof is not None:
+            changes["profile"] = prof
+            changes.setdefault("limits", base)
         if "start" in rob:
             changes["start"] = _start(rob["start"])
         for key in ("reference", "leader"):

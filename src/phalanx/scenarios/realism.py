@@ -6,11 +6,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..errors import ParameterError
 from .schema import ScenarioError, number, vector
 
 __all__ = ["ModelSpec", "FaultSpec", "Event", "EVENT_TYPES", "MODEL_KEYS", "FAULT_KEYS",
-           "EVENT_KEYS", "REFERENCE_MODES"]
+           "EVENT_KEYS", "REFERENCE_MODES", "scenario_warnings"]
 
 REFERENCE_MODES = ("virtual-leader", "actual-leader")
 
@@ -161,3 +163,86 @@ class Event:
                 raise ScenarioError(f"must be >= 0 (s), got {getattr(self, key)!r}", key)
         if self.type == "block" and not self.end > self.start:
             raise ScenarioError(f"must be > start ({self.start!r} s), got {self.end!r}", "end")
+
+
+def scenario_warnings(scenario) -> list[str]:
+    """One-line warnings (``"warning: FILE:LINE: KEY: ..."``) about parts of a scenario that do
+    nothing: events at or after t_end, kicks of zero, formation changes after t_end, a
+    robot made unresponsive after t_end; and, with ``[model] type = "mujoco"`` and colliding
+    bodies, robots whose formation places them closer than a chassis (their bodies collide).
+    Pure: it simulates nothing."""
+    src = scenario.source or scenario.name
+    t_end = float(scenario.simulation.t_end)
+    out = []
+
+    def warn(key, text):
+        line = None
+        if scenario.text is not None:
+            from .loader import locate
+
+            line = locate(scenario.text, key)
+        where = f"{src}:{line}" if line else src
+        out.append(f"warning: {where}: {key}: {text}")
+
+    for i, ev in enumerate(scenario.events):
+        key, when = ("start", ev.start) if ev.type == "block" else ("at", ev.at)
+        if when >= t_end:
+            warn(f"events[{i}].{key}", f"{when:g} s is not before t_end = {t_end:g} s: this "
+                 f"{ev.type} never happens")
+        if ev.type == "kick" and ev.dx == 0 and ev.dy == 0 and ev.dtheta == 0:
+            warn(f"events[{i}]", "a kick with dx = dy = dtheta = 0 moves nothing; set dx, dy "
+                 "or dtheta")
+    for i, ch in enumerate(scenario.changes):
+        if float(ch.at) >= t_end:
+            warn(f"formation.changes[{i}].at", f"{float(ch.at):g} s is not before t_end = "
+                 f"{t_end:g} s: this change never happens")
+    faults = [("faults", scenario.faults)] + [
+        (f"robots[{i}].faults", r.faults) for i, r in enumerate(scenario.robots)
+        if r.faults is not None and r.faults != scenario.faults]
+    for where, f in faults:
+        at = getattr(f, "unresponsive_at", math.inf)
+        if at != math.inf and at >= t_end:
+            warn(f"{where}.unresponsive_at", f"{at:g} s is not before t_end = {t_end:g} s: "
+                 "the robot never becomes unresponsive")
+    _body_collisions(scenario, warn)
+    return out
+
+
+def _body_collisions(scenario, warn) -> None:
+    """Warn (via ``warn``) when MuJoCo robots with colliding chassis are closer than a chassis
+    side at some time of their formation: two squares of side s whose centres are less than
+    s apart always overlap, whatever their headings."""
+    model = scenario.model
+    if getattr(model, "type", None) != "mujoco" or scenario.n_robots < 2:
+        return
+    body = model.build()
+    if not getattr(body, "collide_robots", False):
+        return
+    n = scenario.n_robots
+    if n > 400:  # the (N, N) distances per time would be large; checked at t = 0 only
+        times = [0.0]
+    else:
+        times = list(_linspace(0.0, float(scenario.simulation.t_end), 64))
+    size = float(body.chassis_size)
+    offsets = scenario.offset_model()
+    worst = (math.inf, 0.0, 0, 0)
+    for t in times:
+        o = offsets.evaluate(t)
+        lx, ly = np.broadcast_to(o.l_x, (n,)), np.broadcast_to(o.l_y, (n,))
+        d = np.hypot(lx[:, None] - lx[None, :], ly[:, None] - ly[None, :])
+        d[np.diag_indices(n)] = np.inf
+        k = int(np.argmin(d))
+        if d.flat[k] < worst[0]:
+            worst = (float(d.flat[k]), t, *divmod(k, n))
+    dist, t, i, j = worst
+    if dist >= size:
+        return
+    names = scenario.names
+    warn("model", f"the robots' bodies collide: {names[i]} and {names[j]} are "
+         f"{dist:.3g} m apart in the formation (at t = {t:g} s), less than the MuJoCo "
+         f"chassis ({size:g} m); spread the formation (spacing or offsets >= {size:g} m) or "
+         "set collide_robots = false in [model]")
+
+
+def _linspace(a, b, n):
+    return (a + (b - a) * k / (n - 1) for k in range(n))

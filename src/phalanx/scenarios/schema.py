@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from numbers import Real
+from typing import ClassVar
 
 import numpy as np
 
@@ -136,15 +137,20 @@ class SimulationConfig:
 @dataclass(frozen=True)
 class Gains:
     """Gains of eqs. (11) and (15): k_x (1/s), k_y (1/m^2), k_theta (m^2/s), all > 0.
-    Defaults are the paper's section IV values."""
+    Defaults are the paper's section IV values.  The gains of the other tracking laws are
+    :class:`~phalanx.laws.gains.LawGains` (both have a ``law``)."""
 
     k_x: float = 1.0
     k_y: float = 1.0
     k_theta: float = 10.0
+    law: ClassVar[str] = "paper"
 
     def __post_init__(self):
         for name in ("k_x", "k_y", "k_theta"):
             object.__setattr__(self, name, number(name, getattr(self, name), positive=True))
+
+    def as_dict(self) -> dict[str, float]:
+        return {"k_x": self.k_x, "k_y": self.k_y, "k_theta": self.k_theta}
 
 
 @dataclass(frozen=True)
@@ -224,7 +230,8 @@ class RobotSpec:
     ``gains``, ``limits`` and ``faults``, if given, override the scenario's for this robot.
     ``reference``: "virtual-leader" (the paper's scheme: track the offset of the virtual
     leader) or "actual-leader" (the classic scheme: the offset is taken from the measured
-    pose and velocities of the robot named ``leader``)."""
+    pose and velocities of the robot named ``leader``).  ``profile``: a robot profile
+    (:mod:`phalanx.profiles`) or its name."""
 
     name: str
     offset: tuple = (0.0, 0.0)
@@ -234,8 +241,17 @@ class RobotSpec:
     faults: object = None
     reference: str = "virtual-leader"
     leader: str | None = None
+    #: The robot's :class:`~phalanx.profiles.Profile` (size, wheels, limits), if given.
+    profile: object = None
 
     def __post_init__(self):
+        if self.profile is not None:
+            from ..profiles import get_profile
+
+            try:
+                object.__setattr__(self, "profile", get_profile(self.profile))
+            except ValueError as err:
+                raise ScenarioError(getattr(err, "message", str(err)), "profile") from None
         if not isinstance(self.name, str) or not self.name.strip():
             raise ScenarioError(f"expected a non-empty string, got {self.name!r}", "name")
         if any(c in self.name for c in ',"\n'):
@@ -244,9 +260,12 @@ class RobotSpec:
         object.__setattr__(self, "offset", vector("offset", self.offset, 2, "l_x, l_y"))
         if self.start is not None:
             object.__setattr__(self, "start", vector("start", self.start, 3, "x, y, theta"))
-        for key, kind in (("gains", Gains), ("limits", Limits)):
+        from ..laws.gains import LawGains
+
+        for key, kind in (("gains", (Gains, LawGains)), ("limits", Limits)):
             value = getattr(self, key)
             if value is not None and not isinstance(value, kind):
+                kind = kind[0] if isinstance(kind, tuple) else kind
                 raise ScenarioError(f"expected a {kind.__name__}, got {value!r}", key)
         if self.reference not in ("virtual-leader", "actual-leader"):
             raise ScenarioError("must be 'virtual-leader' or 'actual-leader', got "
@@ -319,6 +338,9 @@ class Scenario:
         problem = steps_problem(self.simulation, n)
         if problem is not None:
             raise ScenarioError(problem[1], f"simulation.{problem[0]}")
+        from ..laws.gains import check_laws
+
+        check_laws(self)
 
     def recording_bytes(self, record: str = "every") -> float:
         """Bytes of the recording of a run with ``record`` = "every", "final" or "none"
@@ -376,10 +398,27 @@ class Scenario:
                 np.array([x.omega_max for x in lim], dtype=float))
 
     def gain_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(k_x, k_y, k_theta), each shaped (N,).  Per-robot gains override the scenario's."""
-        g = [r.gains or self.controller for r in self.robots]
-        return tuple(np.array([getattr(x, k) for x in g], dtype=float)
-                     for k in ("k_x", "k_y", "k_theta"))
+        """(k_x, k_y, k_theta), each shaped (N,).  Per-robot gains override the scenario's.
+        Robots on another law than the paper's: see
+        :func:`~phalanx.laws.gains.paper_like_arrays`."""
+        from ..laws.gains import paper_like_arrays
+
+        return paper_like_arrays(self)
+
+    @property
+    def law(self) -> str:
+        """The scenario's tracking law (``[controller] law``, :data:`phalanx.laws.LAWS`)."""
+        return self.controller.law
+
+    def with_law(self, name: str, **gains) -> Scenario:
+        """A copy where every robot runs the law ``name`` with ``gains`` (the others at the
+        law's defaults); per-robot gains are dropped.  Under ``l-psi`` the virtual-leader
+        robots run the paper's law (:func:`~phalanx.laws.gains.robot_gains`)."""
+        from ..laws.gains import make_gains
+
+        robots = tuple(replace(r, gains=None) for r in self.robots)
+        # the TOML text no longer describes the scenario: dropped (repr then fingerprints it)
+        return replace(self, controller=make_gains(name, **gains), robots=robots, text=None)
 
     def reference(self):
         """The virtual leader's reference object."""

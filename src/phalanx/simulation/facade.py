@@ -32,8 +32,10 @@ def _choose_engine(engine: str, mode: str, robot_steps: int = AUTO_NUMBA_MIN) ->
                              "mode uses scipy's ODE solver")
         return "numpy"
     if engine == "numba" and not numba_available():
+        from ..errors import install_hint
+
         raise ValueError("engine: numba is not installed; install it with "
-                         "pip install 'phalanx[fast]'")
+                         f"{install_hint('fast')}")
     if engine == "auto":
         return "numba" if robot_steps >= AUTO_NUMBA_MIN and numba_available() else "numpy"
     return engine
@@ -172,6 +174,9 @@ def simulate_batch(scenario, *, starts=None, gains=None, limits=None, offsets=No
                          f"arrays must agree on it (got {sorted(sizes)})")
     (b,) = sizes
     base = LoopParams.from_scenario(scenario)
+    if gains and any(spec.keys != ("k_x", "k_y", "k_theta") for spec, _, _ in base.law_groups):
+        raise ValueError("gains: k_x, k_y, k_theta vary the paper's and Kanayama's laws; this "
+                         f"scenario runs {scenario.law!r}")
     arrays = {}
     for key in ("k_x", "k_y", "k_theta", "v_max", "omega_max"):
         table = gains if key.startswith("k_") else limits
@@ -185,7 +190,7 @@ def simulate_batch(scenario, *, starts=None, gains=None, limits=None, offsets=No
             arrays[key] = np.broadcast_to(getattr(base, key), (b, n)).copy()
     model = base.offsets if offsets is None else ConstantOffsets(offsets[..., 0].copy(),
                                                                  offsets[..., 1].copy())
-    params = LoopParams(model, **arrays)
+    params = LoopParams(model, **arrays, law_index=base.law_index, law_gains=base.law_gains)
     x0, y0, th0 = initial_poses(scenario, scenario.reference(), base)
     if offsets is not None and starts is None:
         # robots without a start sit on their (variant's) virtual robot at t = 0

@@ -145,7 +145,7 @@ def run_plant(scenario, p, t, rec, pose, t_end, recorder, bar):
             lead = leader_states(lead_vl, meas, applied, al, lead_idx)
             vr = virtual_robots(lead, off.l_x, off.l_y, phi, l_dot=l_dot, l_ddot=l_ddot,
                                 reset=resets.get(k, False))
-            _, v, w = closed_loop(meas[0], meas[1], meas[2], vr, p)
+            _, v, w = closed_loop(meas[0], meas[1], meas[2], vr, p, lead, off)
             now = here & sent
             cmd = np.where(now, np.stack([v, w]), cmd)
             cmd_time = np.where(now, tk, cmd_time)

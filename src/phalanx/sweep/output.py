@@ -69,7 +69,9 @@ def _write_parquet(path: Path, cols, rows) -> str | None:
         import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError:
-        return "runs.parquet not written: it needs pyarrow (pip install 'phalanx[cluster]')"
+        from ..errors import install_hint
+
+        return f"runs.parquet not written: it needs pyarrow ({install_hint('parquet')})"
     data = {}
     for c in cols:
         values = [row.get(c) for row in rows]
@@ -134,7 +136,8 @@ def sweep_figure(rows, grid: dict, metric: str, seeds: int):
     """The figure of a sweep (matplotlib Figure, not attached to pyplot).
 
     * one grid key: a line plot of the mean of ``metric`` over the seeds (error bars: the
-      standard deviation) against the key's values;
+      standard deviation) against the key's values; an axis is logarithmic where its
+      (positive) values span a decade or more;
     * two keys: a heat map of that mean, the first key along x, the second along y, each
       cell annotated;
     * more keys: one heat map per pair of keys, each averaged over the seeds and over the
@@ -142,9 +145,10 @@ def sweep_figure(rows, grid: dict, metric: str, seeds: int):
     """
     from matplotlib.figure import Figure
 
+    from ..labels import metric_label, metric_name
+
     keys = list(grid)
-    unit = metric_unit(metric)
-    what = f"{metric} ({unit})" if unit else metric
+    what = metric_label(metric, metric_unit(metric))
     if len(keys) == 1:
         (key,) = keys
         means = point_means(rows, grid, metric)
@@ -156,12 +160,14 @@ def sweep_figure(rows, grid: dict, metric: str, seeds: int):
         s = np.array([r[2] for r in means])[order]
         finite = np.isfinite(xs[order])
         ax.errorbar(xs[order][finite], m[finite], yerr=s[finite], marker="o", capsize=3)
-        pos = xs[np.isfinite(xs)]
-        if pos.size > 1 and pos.min() > 0 and pos.max() / pos.min() >= 20:
+        if _decade(xs):
             ax.set_xscale("log")
+        if _decade(m):
+            ax.set_yscale("log")
         ax.set_xlabel(_label(key))
         ax.set_ylabel(f"mean {what}")
-        ax.set_title(f"{metric}: mean and std over {seeds} seed{'s' * (seeds != 1)}")
+        ax.set_title(f"{metric_name(metric)}: mean and std over {seeds} "
+                     f"seed{'s' * (seeds != 1)}")
         ax.grid(True, alpha=0.3)
         return fig
     pairs = list(itertools.combinations(keys, 2))
@@ -189,5 +195,12 @@ def sweep_figure(rows, grid: dict, metric: str, seeds: int):
         extra = f" and {', '.join(others)}" if others else ""
         ax.set_title(f"mean over {seeds} seed{'s' * (seeds != 1)}{extra}", fontsize=10)
         fig.colorbar(mesh, ax=ax, label=what)
-    fig.suptitle(f"{metric}")
+    fig.suptitle(what)
     return fig
+
+
+def _decade(values) -> bool:
+    """Whether the finite ``values`` are all positive and span a factor of 10 or more."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return bool(v.size > 1 and v.min() > 0 and v.max() / v.min() >= 10)

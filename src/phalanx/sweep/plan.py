@@ -98,6 +98,7 @@ def parse_scatter(text) -> tuple[float, float]:
 
 def _apply(scenario, values: dict):
     """The scenario with the grid values applied (gains and limits for every robot)."""
+    from ..laws.gains import with_gains
     from ..scenarios import Limits
 
     gains = {k: v for k, v in values.items() if GRID_KEYS[k][0] == "gain"}
@@ -105,13 +106,13 @@ def _apply(scenario, values: dict):
     sim = {k: v for k, v in values.items() if GRID_KEYS[k][0] == "simulation"}
     changes = {}
     if gains:
-        changes["controller"] = replace(scenario.controller, **gains)
+        changes["controller"] = with_gains(scenario.controller, **gains)
     if limits:
         changes["limits"] = replace(scenario.limits or Limits(), **limits)
     if gains or limits:
         robots = []
         for r in scenario.robots:
-            g = replace(r.gains, **gains) if (gains and r.gains is not None) else r.gains
+            g = with_gains(r.gains, **gains) if (gains and r.gains is not None) else r.gains
             lim = replace(r.limits, **limits) if (limits and r.limits is not None) \
                 else r.limits
             robots.append(replace(r, gains=g, limits=lim))

@@ -85,8 +85,10 @@ def _execute_dask(tasks, address):
     try:
         from distributed import Client, as_completed
     except ImportError:
+        from ..errors import install_hint
+
         raise ValueError("--scheduler: needs dask.distributed; install it with "
-                         "pip install 'phalanx[cluster]'") from None
+                         f"{install_hint('cluster')}") from None
     try:
         client = Client(_check_scheduler(address), timeout="10s")
     except OSError as err:

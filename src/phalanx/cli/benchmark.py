@@ -1,0 +1,64 @@
+"""``phalanx benchmark``: every tracking law on the fixed suite (docs/benchmark.md)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+ORDER = 55
+
+
+def register(sub) -> None:
+    from ..benchmark import QUICK, SUITE
+
+    p = sub.add_parser(
+        "benchmark", help="run every tracking law on the fixed benchmark suite",
+        description="Run every tracking law (or --laws) on the fixed suite of scenarios (or "
+        "--scenarios), each with its fixed seeds and with gains tuned the same way (one "
+        "closed-loop decay rate at the case's nominal operating point), and write DIR/"
+        "tables/<case>.md and .csv, DIR/benchmark.json and DIR/figures/. Finished results "
+        "are kept in DIR/results/: running the same command again skips them. "
+        f"Cases: {', '.join(c.name for c in SUITE)}; --quick: {', '.join(QUICK)}.")
+    p.add_argument("--laws", metavar="A,B,...", help="laws to run (default: all)")
+    p.add_argument("--scenarios", metavar="A,B,...", help="cases to run (default: the suite)")
+    p.add_argument("--quick", action="store_true",
+                   help="the quick suite with fewer seeds (CI; under 2 minutes)")
+    p.add_argument("--out", metavar="DIR",
+                   help="benchmark folder (default out/benchmark, out/benchmark-quick)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="run on this Dask scheduler (extra [cluster]) instead of locally")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="local worker processes (default: all cores; 1: in this process)")
+    p.add_argument("--strict", action="store_true",
+                   help="exit 1 when a result is not ok: a law diverges (non-finite metrics) or "
+                   "cannot run a case (n/a); for CI")
+    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    p.set_defaults(func=cmd_benchmark)
+
+
+def cmd_benchmark(args) -> int:
+    from ..benchmark import run_benchmark
+
+    out = Path(args.out) if args.out else Path("out") / (
+        "benchmark-quick" if args.quick else "benchmark")
+    start = time.perf_counter()
+    bench = run_benchmark(out, laws=args.laws, cases=args.scenarios, quick=args.quick,
+                          scheduler=args.scheduler, workers=args.workers,
+                          progress=None if not args.quiet else False)
+    wall = time.perf_counter() - start
+    bad = [r["id"] for r in bench["results"] if r.get("status") != "ok"]
+    if not args.quiet:
+        na = sum(r.get("status") == "n/a" for r in bench["results"])
+        print(f"benchmark: {len(bench['cases'])} cases x {len(bench['laws'])} laws = "
+              f"{len(bench['results'])} results ({bench['ran']} run now, "
+              f"{bench['skipped']} already done, {na} n/a) in {wall:.1f} s")
+        secs = bench["task_seconds"]
+        if secs:
+            total = sum(secs.values())
+            big = max(secs, key=secs.get)
+            print(f"simulation time {total:.1f} s (summed over workers); longest case {big}: "
+                  f"{secs[big]:.1f} s ({100 * secs[big] / total if total else 0:.0f}%)")
+        for rid in bad:
+            print(f"not ok (diverged or n/a): {rid}")
+        print(f"wrote {out}")
+    return 1 if (args.strict and bad) else 0

@@ -1,0 +1,109 @@
+"""Fast writer of trajectory.csv: long format, one row per robot per recorded time.
+
+The columns are ``t,robot,`` + :data:`phalanx.results.FIELDS` (SI units, see there), rows
+time-major in the robots' order.  Every float is written with a shortest representation that
+reads back to the same float64 (so :func:`phalanx.results.read_trajectory_csv` gives the
+recorded arrays bit for bit):
+
+* with pyarrow installed (extra ``[parquet]``), Arrow's CSV writer formats the blocks in C++,
+  about 5 times faster than Python's ``repr`` (integral values are written without ``.0``:
+  ``0``, ``1e+22``);
+* without it, the values are formatted by ``repr`` in one C call per block (``str`` of the
+  block's nested list), about 1.3 times faster than row by row.
+
+The rows are written in blocks of about ``rows_per_block`` rows, so memory stays bounded for
+long runs (also from memory-mapped records), with an optional progress callback.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["write_trajectory_csv", "have_pyarrow"]
+
+_SPECIAL = set(',"\r\n')
+#: Tables of at least this many rows use pyarrow (when installed, engine "auto").
+ARROW_ROWS = 50_000
+
+
+def _fields():
+    from ..results import FIELDS
+
+    return FIELDS
+
+
+
+def have_pyarrow() -> bool:
+    """Whether pyarrow's CSV writer can be imported."""
+    try:
+        import pyarrow.csv  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def write_trajectory_csv(result, path, *, rows_per_block: int = 100_000, progress=None,
+                         engine: str = "auto") -> None:
+    """Write ``result`` (fields shaped (T, N)) as trajectory.csv at ``path``.
+
+    ``progress``: None, or a callable given the number of rows written by each block.
+    ``engine``: "auto" (pyarrow when installed), "pyarrow" or "numpy"; ValueError for
+    another value."""
+    if engine not in ("auto", "pyarrow", "numpy"):
+        raise ValueError(f"engine: expected 'auto', 'pyarrow' or 'numpy', got {engine!r}")
+    fields = _fields()
+    names = tuple(str(n) for n in result.names)
+    T, N = len(result.t), len(names)
+    plain = not any(_SPECIAL & set(n) for n in names)  # pyarrow would have to quote these
+    # Small tables: importing pyarrow would take longer than formatting them.
+    use_arrow = engine == "pyarrow" or (engine == "auto" and plain and T * N >= ARROW_ROWS
+                                        and have_pyarrow())
+    step = max(1, rows_per_block // max(N, 1))
+    t = np.asarray(result.t, dtype=float)
+    header = ",".join(("t", "robot") + fields) + "\n"
+    with open(path, "wb") as fh:
+        fh.write(header.encode("utf-8"))
+        if use_arrow:
+            block_writer = _arrow_blocks(names)
+        else:
+            block_writer = _numpy_blocks(names)
+        for a in range(0, T, step):
+            b = min(T, a + step)
+            cols = [np.asarray(result.data[f][a:b], dtype=float).reshape((b - a) * N)
+                    for f in fields]
+            block_writer(fh, np.repeat(t[a:b], N), cols, b - a)
+            if progress is not None:
+                progress((b - a) * N)
+
+
+def _arrow_blocks(names):
+    import pyarrow as pa
+    import pyarrow.csv as pc
+
+    fields = _fields()
+    dictionary = pa.array(names, type=pa.string())
+    n = len(names)
+    options = pc.WriteOptions(include_header=False, quoting_style="none")
+
+    def write(fh, t, cols, steps):
+        codes = pa.array(np.tile(np.arange(n, dtype=np.int32), steps))
+        robot = pa.DictionaryArray.from_arrays(codes, dictionary)
+        table = pa.table([pa.array(t), robot] + [pa.array(c) for c in cols],
+                         names=["t", "robot", *fields])
+        pc.write_csv(table, fh, options)
+
+    return write
+
+
+def _numpy_blocks(names):
+    robots_one = list(names)
+
+    def write(fh, t, cols, steps):
+        # str() of a nested list formats every float with repr in one C call.
+        rest = str(np.column_stack(cols).tolist())[2:-2].replace(", ", ",").split("],[")
+        ts = map(repr, t.tolist())
+        robots = robots_one * steps
+        fh.write("".join([f"{x},{r},{s}\n" for x, r, s in zip(ts, robots, rest, strict=True)])
+                 .encode("utf-8"))
+
+    return write

@@ -1,0 +1,126 @@
+"""The plain-text table of :func:`phalanx.metrics.compute_metrics`'s dict, as ``phalanx run``
+prints it (see :func:`format_metrics`)."""
+
+from __future__ import annotations
+
+import textwrap
+
+from .metrics import FORMATION_METRICS, ROBOT_METRICS
+from .results import band_text
+
+__all__ = ["format_metrics"]
+
+# -- text table ----------------------------------------------------------------------------
+
+_LABELS = {
+    "position_error_rms": "pos. error RMS", "position_error_max": "pos. error max",
+    "position_error_final": "pos. error final", "heading_error_rms": "heading error RMS",
+    "heading_error_max": "heading error max", "iae": "IAE", "ise": "ISE", "itae": "ITAE",
+    "settling_time": "settled at", "control_effort": "control effort",
+    "control_effort_v": "  of which v", "control_effort_omega": "  of which omega",
+    "saturated_fraction": "saturated fraction",
+    "saturated_fraction_any": "saturated (any robot)",
+    "min_distance": "min distance", "min_distance_time": "  at t",
+    "min_distance_pair": "  between", "close_approaches": "close approaches",
+    "close_pairs": "  pairs involved",
+    "shape_error_rms": "shape error RMS", "shape_error_max": "shape error max",
+    "shape_error_final": "shape error final",
+    "edge_length_error_rms": "edge length error RMS",
+    "edge_length_error_max": "edge length error max",
+    "edge_length_error_final": "edge length error final",
+    "shape_distance_rms": "shape distance RMS", "shape_distance_max": "shape distance max",
+    "shape_distance_final": "shape distance final",
+}
+_LYAP_ROWS = (
+    ("max_increase", "V max increase", "m^2"),
+    ("max_increase_within_segments", "  within segments", "m^2"),
+    ("rate_residual_eq16", "dV/dt - eq.(16) max", "m^2/s"),
+    ("rate_residual_commands", "dV/dt - rate(cmds) max", "m^2/s"),
+)
+
+
+def _cell(key, value, na=False, zero=None) -> str:
+    if value is None:
+        return "n/a" if na else ("never" if key == "settling_time" else "-")
+    if isinstance(value, float) and zero is not None and value <= zero and (
+            zero > 0 or value == 0):  # an increase of V within rounding, or none at all
+        return "0"
+    if isinstance(value, list):
+        return "-".join(str(v) for v in value)
+    if isinstance(value, bool):
+        return str(value)
+    if isinstance(value, int):
+        return str(value)
+    return f"{value:.4g}"
+
+
+def _short(name: str, width: int = 12) -> str:
+    return name if len(name) <= width else name[: width - 1] + "~"
+
+
+def format_metrics(metrics: dict, *, max_robots: int = 4, worst: int = 3) -> str:
+    """A plain-text table of :func:`compute_metrics`'s dict: one row per metric (with its
+    unit), one column for the formation and one per robot.  With more than ``max_robots``
+    robots only the ``worst`` robots by position-error RMS are shown, and a line says so.
+    Fits 80-100 columns for up to 4 robots (names are cut to 12 characters)."""
+    for key in ("settings", "units", "robots", "formation"):
+        if key not in metrics:
+            raise ValueError(f"metrics: not a compute_metrics dict (no {key!r})")
+    robots = metrics["robots"]
+    names = list(robots)
+    note = ""
+    if len(names) > max_robots:
+        ranked = sorted(names, key=lambda nm: -(robots[nm]["position_error_rms"] or 0.0))
+        names = ranked[:worst]
+        note = (f"{len(robots)} robots: showing the formation and the {worst} worst by "
+                f"position-error RMS")
+    lyap = metrics.get("lyapunov") or {}
+    check = metrics.get("lyapunov_check") or {}
+    shown = bool(lyap) and (check.get("increase", True) or check.get("residual_problem", True))
+    zero = check.get("rounding", 0.0)
+    s = metrics["settings"]
+    na = set(metrics.get("unavailable", ()))
+    head = ["metric", "unit", "formation"] + [_short(nm) for nm in names]
+    rows = []
+    units = metrics["units"]
+    for key in (k for k in ROBOT_METRICS if k not in na):  # n/a rows: one line below
+        label = _LABELS[key]
+        if key == "settling_time":
+            label = f"settled ({band_text(s['settle_band'])}) at"
+        rows.append([label, units.get(key, ""),
+                     _cell(key, metrics["formation"].get(key), key in na)]
+                    + [_cell(key, robots[nm].get(key), key in na) for nm in names])
+    for key in (k for k in FORMATION_METRICS if k not in na):
+        rows.append([_LABELS[key], units.get(key, ""),
+                     _cell(key, metrics["formation"].get(key), key in na)] + [""] * len(names))
+    if shown:
+        for key, label, unit in _LYAP_ROWS:
+            z = zero if unit == "m^2" else None  # V increases: none or rounding print as 0
+            rows.append([label, unit, _cell(key, lyap["overall"].get(key), zero=z)]
+                        + [_cell(key, lyap["robots"][nm].get(key), zero=z) for nm in names])
+    # the pair of names can be wide: it may spill over the (empty) robot cells of its row
+    widths = [max(len(r[c]) for r in rows + [head]) for c in range(len(head))]
+    pair_col = 2
+    pair_row = next((r for r in rows if r[0] == _LABELS["min_distance_pair"]), None)
+    if pair_row is not None:
+        widths[pair_col] = max(len(r[pair_col]) for r in rows + [head] if r is not pair_row)
+
+    def line(cells):
+        out = [cells[0].ljust(widths[0]), cells[1].ljust(widths[1])]
+        out += [c.rjust(w) for c, w in zip(cells[2:], widths[2:], strict=True)]
+        return "  ".join(out).rstrip()
+
+    lines = [f"settling band {band_text(s['settle_band'])}, robot radius {s['robot_radius']:g} m "
+             f"(close approach: distance < {2 * s['robot_radius']:g} m)"]
+    if note:
+        lines.append(note)
+    lines.append(line(head))
+    lines.append("  ".join("-" * w for w in widths))
+    lines += [line(r) for r in rows]
+    if metrics.get("recorded") == "final":
+        lines.append(f"{len(na)} other metrics are n/a (null in metrics.json): --record final "
+                     "keeps only the final state")
+    if shown:
+        lines.append(textwrap.fill(f"Lyapunov ({lyap.get('mode')}): {lyap.get('note')}",
+                                   width=88, subsequent_indent="  "))
+    return "\n".join(lines)
