@@ -213,9 +213,17 @@ def test_compare_two_folders(small_bench, capsys):
 
 
 def test_refuses_a_foreign_folder(tmp_path):
+    from phalanx.atomic import mark_output
+
     (tmp_path / "mine.txt").write_text("x")
     with pytest.raises(ValueError, match="not a benchmark folder"):
         run_benchmark(tmp_path, laws="paper", cases="paper", quick=True, workers=1,
+                      progress=False)
+    run_dir = tmp_path / "run"  # phalanx's output, but a run folder, not a benchmark
+    run_dir.mkdir()
+    mark_output(run_dir, "run")
+    with pytest.raises(ValueError, match="not a benchmark folder"):
+        run_benchmark(run_dir, laws="paper", cases="paper", quick=True, workers=1,
                       progress=False)
 
 

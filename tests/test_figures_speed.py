@@ -203,8 +203,15 @@ def test_large_runs_get_the_parquet_hint():
 
 def _on_a_terminal(argv, cwd) -> str:
     """Run ``python -m phalanx.cli argv`` with stderr on a pseudo-terminal; its output."""
+    import fcntl
+    import struct
+    import termios
+
     master, slave = pty.openpty()
-    env = {**os.environ, "MPLBACKEND": "Agg", "COLUMNS": "100"}
+    # A terminal of 30 x 100 characters (a fresh pseudo-terminal has 0 columns, where tqdm
+    # draws nothing).
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 30, 100, 0, 0))
+    env = {**os.environ, "MPLBACKEND": "Agg"}
     proc = subprocess.Popen([sys.executable, "-m", "phalanx.cli", *argv], cwd=cwd,
                             stdout=subprocess.DEVNULL, stderr=slave, stdin=subprocess.DEVNULL,
                             env=env)

@@ -1,10 +1,13 @@
 """Animations of a run: MP4 (imageio-ffmpeg's bundled ffmpeg, extra ``[video]``) or GIF
 (Pillow, which matplotlib already needs).
 
-Each frame is drawn with matplotlib's Agg canvas: every robot as an oriented triangle (its
-heading theta) with a trail of its path, its virtual robot as a ghosted triangle (faint,
-dashed outline) with a faint dashed path, the virtual leader's path dotted, and a label with
-the time and the speed-up.  Frame k shows the run at ``t0 + k * speed / fps`` (poses
+Each frame is drawn with matplotlib's Agg canvas of a fixed size, by blitting (see
+:class:`_Scene`): every robot as an oriented triangle (its heading theta) with a trail of its
+path, its virtual robot as a ghosted triangle (faint, with a dashed outline up to
+:data:`GROUPS` robots) with a faint path, the virtual leader's path dotted, the time in a
+label and the speed-up in the title.  MP4 is encoded by x264's "ultrafast" preset (a third of
+the CPU time of its default, for files about 3 times larger), fed RGBA frames without a copy.
+Frame k shows the run at ``t0 + k * speed / fps`` (poses
 interpolated linearly between recorded samples), so a video of ``speed`` x real time at
 ``fps`` frames per second has ``floor((t_end - t0) * fps / speed) + 1`` frames.
 
@@ -296,7 +299,7 @@ def animate(result, out, *, fps: float = 30.0, speed: float = 1.0, trail: float 
                 str(tmp), (scene.width, scene.height), fps=fps, codec="libx264",
                 pix_fmt_in="rgba", pix_fmt_out="yuv420p", quality=7,
                 macro_block_size=16, ffmpeg_log_level="error",
-                output_params=["-preset", "veryfast"])
+                output_params=["-preset", "ultrafast"])  # 1/3 of the CPU of "medium"
             writer.send(None)
             try:
                 for tf in times:

@@ -12,6 +12,7 @@ ROS 2 schemas and CDR encodings (the encoders are shared): per robot ``<r>`` ``/
 
 from __future__ import annotations
 
+import threading
 import time
 
 import numpy as np
@@ -57,9 +58,17 @@ class LiveView:
         self.obstacles = tuple(getattr(scenario, "obstacles", None) or ())
         self.length = None
         self.context = fox.Context()
+        self.subscribed = threading.Event()  # set at a viewer's first subscription
+        view = self
+
+        class _Listener(fox.ServerListener):
+            def on_subscribe(self, client, channel):  # noqa: ARG002 - the SDK's signature
+                view.subscribed.set()
+
         try:
             self.server = fox.start_server(name="phalanx", host=address, port=port,
-                                           context=self.context)
+                                           context=self.context,
+                                           server_listener=_Listener())
         except Exception as exc:  # noqa: BLE001 - the SDK raises its own errors
             raise ValueError(f"--live-address: cannot serve on {address}:{port}: {exc}") \
                 from None
@@ -167,12 +176,16 @@ class LiveView:
             server.stop()
 
 
-def replay(view: LiveView, result, *, realtime: float = 1.0, progress=None,
-           should_stop=None) -> int:
+def replay(view: LiveView, result, *, realtime: float = 1.0, wait: float = 0.0,
+           progress=None, should_stop=None) -> int:
     """Serve ``result`` (fields (T, N)) on ``view`` paced at ``realtime`` x the run's time
-    (each sample at its time t / realtime after the start); returns the samples sent."""
+    (each sample at its time t / realtime after the start), once a viewer has subscribed or
+    ``wait`` s have passed; returns the samples sent."""
     if not (np.isfinite(realtime) and realtime > 0):
         raise ValueError(f"--realtime: must be a positive factor, got {realtime!r}")
+    if wait > 0:
+        view.subscribed.wait(wait)
+        time.sleep(0.2 if view.subscribed.is_set() else 0.0)  # its other subscriptions
     d = {k: np.asarray(result.data[k], dtype=float) for k in
          ("x", "y", "theta", "x_ref", "y_ref", "theta_ref", "v", "omega", "e_x", "e_y",
           "e_theta", "V")}

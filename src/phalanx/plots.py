@@ -6,8 +6,13 @@
 
 For a scenario with N robots, :func:`save_figures` writes ``fig2_paths`` and, for robot i (in
 scenario order), ``fig{3+2i}_pose_<name>`` and ``fig{4+2i}_velocities_<name>``: for the paper's
-three robots these are exactly its figures 2-8.  Figures are built with matplotlib's
-object-oriented API (no pyplot, no global state), so they work headless on any backend.
+three robots these are exactly its figures 2-8; then ``errors`` (:mod:`phalanx.plots_errors`:
+|position error| on a log scale and e_theta of every robot, eq. 9).  Past 10 robots the
+robots are coloured by index with one colour bar, and the paths figure shows the formation
+(the virtual robots, outlined by their convex hull) at five instants.  Figures are built with
+matplotlib's object-oriented API (no pyplot, no global state), so they work headless on any
+backend, with fixed margins (a layout engine costs a third of the drawing time), and drawn in
+forked helper processes, one per core (:func:`start_figures`).
 """
 
 from __future__ import annotations
@@ -241,6 +246,7 @@ class FigureJob:
         import multiprocessing
 
         self.result, self.folder = result, Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
         self.formats, self.dpi = tuple(formats), dpi
         self.jobs = figure_names(result.names, robots)
         self.progress = progress

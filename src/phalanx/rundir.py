@@ -9,7 +9,8 @@ A run folder is the unit that later commands (report, compare, ...) work on.  It
   the robot names and the summary;
 * ``scenario.toml`` -- the scenario's TOML text as read (when it came from a file);
 * ``metrics.json`` -- the metrics of :mod:`phalanx.metrics`;
-* the figures, and ``report.html`` when asked for;
+* the figures (:mod:`phalanx.plots`: the paper's figures 2-8 and ``errors.png``; PNG, and
+  SVG too when asked for), and ``report.html`` when asked for;
 * ``.phalanx-output`` -- the marker of a phalanx output folder (:mod:`phalanx.atomic`): an
   existing folder at ``out`` is replaced only if it holds one (or is empty).
 

@@ -20,7 +20,7 @@ BAR_METRICS = (("position_error_rms", "position error RMS (m)"),
 
 def _value(records, case, law, key):
     for r in records:
-        if r["case"] == case and r["law"] == law and r.get("status") != "n/a":
+        if r["case"] == case and r["law"] == law and r.get("status") == "ok":
             v = (r.get("mean") or {}).get(key)
             if v is not None and math.isfinite(v) and v > 0:
                 return v
@@ -29,7 +29,8 @@ def _value(records, case, law, key):
 
 def bars_figure(records, cases, laws):
     """A matplotlib Figure: one panel per :data:`BAR_METRICS`, a group of bars (one per
-    law) per case; missing bars are laws that cannot run the case (n/a) or a zero."""
+    law) per case; missing bars are laws that cannot run the case (n/a), diverged, or a
+    zero."""
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(len(BAR_METRICS), 1, figsize=(max(8, 1.1 * len(cases)), 11),
@@ -45,7 +46,8 @@ def bars_figure(records, cases, laws):
         ax.grid(axis="y", alpha=0.3)
     axes[0].legend(ncol=len(laws), fontsize=8, loc="upper left")
     axes[-1].set_xticks(x, cases, rotation=30, ha="right", fontsize=8)
-    fig.suptitle("phalanx benchmark: mean over the seeds (lower is better)")
+    fig.suptitle("phalanx benchmark: mean over the seeds (lower is better; no bar: n/a or "
+                 "diverged)")
     return fig
 
 

@@ -40,13 +40,23 @@ def is_benchmark_folder(path) -> bool:
     return (Path(path) / "benchmark.json").is_file()
 
 
-def open_folder(out: Path) -> Path:
-    """``out``, created; refused when it exists, is not empty and is not phalanx's
-    output folder (its marker, see :mod:`phalanx.atomic`)."""
-    from ..atomic import is_output_folder
+def _marked_benchmark(folder: Path) -> bool:
+    from ..atomic import MARKER, is_output_folder
 
+    if not is_output_folder(folder):
+        return False
+    try:
+        return json.loads((folder / MARKER).read_text(encoding="utf-8")).get("kind") == \
+            "benchmark"
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def open_folder(out: Path) -> Path:
+    """``out``, created; refused when it exists, is not empty and is not a benchmark folder
+    phalanx wrote (its marker of kind "benchmark", see :mod:`phalanx.atomic`)."""
     if out.exists() and (not out.is_dir() or (any(out.iterdir()) and
-                                              not is_output_folder(out))):
+                                              not _marked_benchmark(out))):
         raise ValueError(f"--out: {out} exists and is not a benchmark folder; choose another "
                          "--out")
     out.mkdir(parents=True, exist_ok=True)
@@ -82,7 +92,8 @@ def markdown_table(records: list) -> str:
             cells = [rec["law"], f"n/a: {rec.get('reason', '')}"] + [""] * (len(head) - 2)
         else:
             mean = rec.get("mean") or {}
-            cells = [rec["law"], *(_cell(mean.get(k), k) for k in MAIN_METRICS)]
+            law = rec["law"] + (" (diverged)" if rec.get("status") == "diverged" else "")
+            cells = [law, *(_cell(mean.get(k), k) for k in MAIN_METRICS)]
             if deploy:
                 cells.append(_deploy_cell(rec.get("deploy")))
         lines.append("| " + " | ".join(cells) + " |")

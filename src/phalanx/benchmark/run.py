@@ -119,11 +119,22 @@ def run_task(task: dict) -> dict:
     for k in MAIN_METRICS:
         vals = [r[k] for r in runs]
         mean[k] = None if any(v is None for v in vals) else float(np.mean(vals))
-    finite = all(v is None or math.isfinite(v) for v in mean.values())
-    return {**record, "status": "ok" if finite else "diverged", "gains": task["gains"],
+    return {**record, "status": _status(scenario, mean), "gains": task["gains"],
             "seeds": seeds, "engine": singles[0].engine, "seconds": seconds,
             "robots": scenario.n_robots, "mean": mean, "runs": runs,
             "deploy": deploy or None, "paths": paths}
+
+
+def _status(scenario, mean: dict) -> str:
+    """"diverged" when a mean metric is not finite or the final position error exceeds
+    1 m plus the formation's size (the diagonal of its offsets' bounding box): a robot that
+    ends farther from its virtual robot than the whole formation is wide has left it."""
+    if not all(v is None or math.isfinite(v) for v in mean.values()):
+        return "diverged"
+    lx, ly = scenario.offsets()
+    size = float(np.hypot(np.ptp(lx), np.ptp(ly)))
+    final = mean.get("position_error_final")
+    return "diverged" if final is not None and final > 1.0 + size else "ok"
 
 
 def _simulate_seeds(scenario, starts, engine) -> list:

@@ -49,7 +49,8 @@ def register(sub) -> None:
         "ros", help="drive ROS 2 robots: odom in, cmd_vel out, over DDS (extra [ros])",
         description="Drive a formation of ROS 2 robots over DDS, with no ROS install: per "
         "robot, subscribe <ns>/odom (nav_msgs/Odometry) and publish <ns>/cmd_vel "
-        "(geometry_msgs/Twist) at a fixed rate. The formation clock starts when odometry "
+        "(geometry_msgs/Twist or TwistStamped, the type its subscribers take) at a fixed "
+        "rate. The formation clock starts when odometry "
         "has come in from every robot. Stale odometry gives a zero command; t_end, Ctrl-C "
         "and SIGTERM publish zero velocities to every robot.")
     _ros_common(ros)
@@ -75,9 +76,10 @@ def register(sub) -> None:
 
     sim = sub.add_parser(
         "ros-sim", help="simulated ROS 2 robots over DDS: odom out, cmd_vel in (extra [ros])",
-        description="Pose as the robots of a scenario over DDS: publish <ns>/odom of every "
-        "robot at a fixed rate and integrate its <ns>/cmd_vel exactly (unicycle), from the "
-        "scenario's start poses, in real time.")
+        description="Pose as the robots of a scenario over DDS, as ROS 2 robots (REP-105): "
+        "publish <ns>/odom (<ns>/odom -> <ns>/base_link) and /tf of every robot at a fixed "
+        "rate and integrate its <ns>/cmd_vel exactly (unicycle), from the scenario's start "
+        "poses, in real time; stale commands are dropped as diff_drive_controller does.")
     _ros_common(sim)
     sim.add_argument("--rate", type=number, metavar="HZ",
                      help="odometry and integration rate (default 50)")

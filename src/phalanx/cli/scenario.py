@@ -57,6 +57,9 @@ def register(sub) -> None:
                      help="with --live: address to serve on (default 127.0.0.1)")
     run.add_argument("--live-port", type=int, default=8765, metavar="PORT",
                      help="with --live: port (default 8765; 0: any free one)")
+    run.add_argument("--live-wait", type=number, default=30.0, metavar="S",
+                     help="with --live: start playing when a viewer subscribes, or after S s "
+                     "(default 30)")
     run.add_argument("--quiet", action="store_true", help="print nothing on success")
     run.set_defaults(func=cmd_run)
 
@@ -158,7 +161,10 @@ def cmd_run(args) -> int:
         if view is not None:
             from ..live import replay
 
-            replay(view, result, realtime=args.realtime)
+            if not args.quiet:
+                print(f"waiting up to {args.live_wait:g} s for a viewer on {view.url}",
+                      file=sys.stderr, flush=True)
+            replay(view, result, realtime=args.realtime, wait=args.live_wait)
     finally:
         if view is not None:
             view.close()

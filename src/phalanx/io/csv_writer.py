@@ -8,8 +8,8 @@ recorded arrays bit for bit):
 * with pyarrow installed (extra ``[parquet]``), Arrow's CSV writer formats the blocks in C++,
   about 5 times faster than Python's ``repr`` (integral values are written without ``.0``:
   ``0``, ``1e+22``);
-* without it, the values are formatted by ``repr`` in one C call per block (``str`` of the
-  block's nested list), about 1.3 times faster than row by row.
+* without it, the values are formatted by ``repr``, row by row (as before: no faster
+  pure-Python formatting was found).
 
 The rows are written in blocks of about ``rows_per_block`` rows, so memory stays bounded for
 long runs (also from memory-mapped records), with an optional progress callback.
@@ -99,11 +99,13 @@ def _numpy_blocks(names):
     robots_one = list(names)
 
     def write(fh, t, cols, steps):
-        # str() of a nested list formats every float with repr in one C call.
-        rest = str(np.column_stack(cols).tolist())[2:-2].replace(", ", ",").split("],[")
-        ts = map(repr, t.tolist())
+        # repr of every float, row by row: the fastest pure-Python formatting found here
+        # (str() of the block's nested list, %r, numpy.savetxt and numpy.char.mod are not
+        # faster; see docs/performance.md).
+        block = np.column_stack(cols).tolist()
         robots = robots_one * steps
-        fh.write("".join([f"{x},{r},{s}\n" for x, r, s in zip(ts, robots, rest, strict=True)])
+        fh.write("".join([f"{x!r},{r},{','.join(map(repr, row))}\n"
+                          for x, r, row in zip(t.tolist(), robots, block, strict=True)])
                  .encode("utf-8"))
 
     return write

@@ -6,8 +6,13 @@ poses as them.
   type names (``nav_msgs::msg::dds_::Odometry_``...);
 * :mod:`phalanx.ros.bridge` -- ``phalanx ros``: per robot, subscribe ``/<ns>/odom`` and
   publish ``/<ns>/cmd_vel`` computed by :class:`phalanx.controller.FormationController`;
-* :mod:`phalanx.ros.sim` -- ``phalanx ros-sim``: unicycles that publish odom and obey cmd_vel;
-* :mod:`phalanx.ros.names` -- robot namespaces and topic names (no DDS needed);
+* :mod:`phalanx.ros.sim` -- ``phalanx ros-sim``: unicycles that publish odom and /tf
+  (REP-105) and obey cmd_vel;
+* :mod:`phalanx.ros.names` -- robot namespaces, topic templates, frames (no DDS needed);
+* :mod:`phalanx.ros.env` -- ROS_AUTOMATIC_DISCOVERY_RANGE, ROS_STATIC_PEERS and
+  ROS_LOCALHOST_ONLY as CycloneDDS settings (no DDS needed);
+* :mod:`phalanx.ros.discovery` -- the command topics' subscribers from DDS discovery, and the
+  ``ros_discovery_info`` announcements that put phalanx in the ROS graph;
 * :mod:`phalanx.ros.msgdefs` -- the ROS 2 ``.msg`` definitions as text (for MCAP files).
 
 DDS comes from the extra ``[ros]`` (``pip install 'phalanx[ros]'``, the ``cyclonedds``

@@ -1,9 +1,11 @@
 """``phalanx ros``: drive a formation of ROS 2 robots over DDS.
 
 Per robot it subscribes to ``<ns>/odom`` (nav_msgs/msg/Odometry) and publishes
-``<ns>/cmd_vel`` (geometry_msgs/msg/Twist: ``linear.x`` = v, ``angular.z`` = omega) at a fixed
-rate, computed by :class:`~phalanx.controller.FormationController` from the newest odometry of
-every robot.
+``<ns>/cmd_vel`` (geometry_msgs/msg/Twist or TwistStamped: ``linear.x`` = v, ``angular.z`` =
+omega) at a fixed rate, computed by :class:`~phalanx.controller.FormationController` from the
+newest odometry of every robot.  Topic names are templates and the command type is read
+from DDS discovery (:mod:`phalanx.ros.discovery`) unless given; TwistStamped is stamped on
+the robot's odometry clock (:func:`command_stamps`).
 
 * The formation's clock (the reference's t = 0) starts once odometry has come in from every
   robot; until then nothing is published.
