@@ -176,37 +176,67 @@ class LiveView:
             server.stop()
 
 
+class Pacer:
+    """Publishes recorded samples on a :class:`LiveView` paced at ``realtime`` x the run's
+    time: each sample at ``(t - t_first) / realtime`` s after the first one went out, which
+    is once a viewer has subscribed or ``wait`` s have passed.  Called as
+    ``pacer(t_rows, chunk)`` with record times (m,) and a dict of fields (m, N), it is the
+    ``observe`` hook of :func:`phalanx.simulate`, so the simulation itself is paced (it waits
+    inside the call); ``leader(t_rows) -> (x, y, theta)`` gives the virtual leader."""
+
+    def __init__(self, view: LiveView, *, realtime: float = 1.0, wait: float = 0.0,
+                 leader=None, should_stop=None, progress=None):
+        if not (np.isfinite(realtime) and realtime > 0):
+            raise ValueError(f"--realtime: must be a positive factor, got {realtime!r}")
+        self.view, self.realtime, self.wait = view, float(realtime), float(wait)
+        self.leader, self.should_stop, self.progress = leader, should_stop, progress
+        self.start = self.t0 = None
+        self.sent = 0
+
+    def __call__(self, t_rows, chunk) -> None:
+        t_rows = np.asarray(t_rows, dtype=float)
+        if not len(t_rows):
+            return
+        if self.start is None:
+            if self.wait > 0:
+                self.view.subscribed.wait(self.wait)
+                time.sleep(0.2 if self.view.subscribed.is_set() else 0.0)  # its other topics
+            self.start, self.t0 = time.monotonic(), float(t_rows[0])
+        d = {k: np.asarray(chunk[k], dtype=float) for k in
+             ("x", "y", "theta", "x_ref", "y_ref", "theta_ref", "v", "omega", "e_x", "e_y",
+              "e_theta", "V")}
+        lead = self.leader(t_rows) if self.leader is not None else None
+        for k, tk in enumerate(t_rows):
+            if self.should_stop is not None and self.should_stop():
+                return
+            pause = self.start + (tk - self.t0) / self.realtime - time.monotonic()
+            if pause > 0:
+                time.sleep(pause)
+            self.view.update(
+                tk, np.column_stack([d["x"][k], d["y"][k], d["theta"][k]]), d["v"][k],
+                d["omega"][k],
+                virtual=np.column_stack([d["x_ref"][k], d["y_ref"][k], d["theta_ref"][k]]),
+                error=(d["e_x"][k], d["e_y"][k], d["e_theta"][k]), V=d["V"][k],
+                leader=None if lead is None else (lead[0][k], lead[1][k], lead[2][k]))
+            self.sent += 1
+            if self.progress is not None:
+                self.progress(self.sent - 1)
+
+
 def replay(view: LiveView, result, *, realtime: float = 1.0, wait: float = 0.0,
            progress=None, should_stop=None) -> int:
-    """Serve ``result`` (fields (T, N)) on ``view`` paced at ``realtime`` x the run's time
-    (each sample at its time t / realtime after the start), once a viewer has subscribed or
-    ``wait`` s have passed; returns the samples sent."""
-    if not (np.isfinite(realtime) and realtime > 0):
-        raise ValueError(f"--realtime: must be a positive factor, got {realtime!r}")
-    if wait > 0:
-        view.subscribed.wait(wait)
-        time.sleep(0.2 if view.subscribed.is_set() else 0.0)  # its other subscriptions
-    d = {k: np.asarray(result.data[k], dtype=float) for k in
-         ("x", "y", "theta", "x_ref", "y_ref", "theta_ref", "v", "omega", "e_x", "e_y",
-          "e_theta", "V")}
+    """Serve a finished ``result`` (fields (T, N)) on ``view`` paced as :class:`Pacer` does;
+    returns the samples sent."""
     lead = result.leader or {}
-    has_lead = all(k in lead and len(lead[k]) == len(result.t) for k in ("x", "y", "theta"))
     t = np.asarray(result.t, dtype=float)
-    start = time.monotonic()
-    sent = 0
-    for k in range(len(t)):
-        if should_stop is not None and should_stop():
-            break
-        wait = start + (t[k] - t[0]) / realtime - time.monotonic()
-        if wait > 0:
-            time.sleep(wait)
-        view.update(t[k], np.column_stack([d["x"][k], d["y"][k], d["theta"][k]]),
-                    d["v"][k], d["omega"][k],
-                    virtual=np.column_stack([d["x_ref"][k], d["y_ref"][k], d["theta_ref"][k]]),
-                    error=(d["e_x"][k], d["e_y"][k], d["e_theta"][k]), V=d["V"][k],
-                    leader=(lead["x"][k], lead["y"][k], lead["theta"][k]) if has_lead
-                    else None)
-        sent += 1
-        if progress is not None:
-            progress(k)
-    return sent
+    has_lead = all(k in lead and len(lead[k]) == len(t) for k in ("x", "y", "theta"))
+    index = {float(tk): k for k, tk in enumerate(t)}
+
+    def leader(t_rows):
+        rows = [index[float(tk)] for tk in t_rows]
+        return tuple(np.asarray(lead[f])[rows] for f in ("x", "y", "theta"))
+
+    pacer = Pacer(view, realtime=realtime, wait=wait, leader=leader if has_lead else None,
+                  should_stop=should_stop, progress=progress)
+    pacer(t, result.data)
+    return pacer.sent

@@ -50,7 +50,8 @@ def register(sub) -> None:
                      "(DIR/trajectory.parquet, extra [parquet])")
     run.add_argument("--live", action="store_true",
                      help="serve the run on a Foxglove WebSocket server as it plays, paced "
-                     "by --realtime (extra [live]); the run folder is written first")
+                     "by --realtime (extra [live]): the simulation runs at that pace and "
+                     "then writes its run folder")
     run.add_argument("--realtime", type=number, default=1.0, metavar="X",
                      help="with --live: run seconds per wall-clock second (default 1)")
     run.add_argument("--live-address", default="127.0.0.1", metavar="HOST",
@@ -153,18 +154,30 @@ def cmd_run(args) -> int:
     for line in scenario_warnings(scenario):  # no-op events, colliding MuJoCo bodies
         print(line, file=sys.stderr)
     view = _live_view(args, scenario)
+    live = {}
+    if view is not None:
+        # The simulation itself is paced: it publishes each chunk of recorded samples as it
+        # produces them (chunks of about 0.1 s of run time), waiting for the wall clock.
+        from ..feedback import leader_at
+        from ..live import Pacer
+
+        reference, t_end = scenario.reference(), scenario.simulation.t_end
+
+        def leader(t_rows):
+            lead = leader_at(reference, t_rows, t_end)
+            return lead.x, lead.y, lead.theta
+
+        if not args.quiet:
+            print(f"waiting up to {args.live_wait:g} s for a viewer on {view.url}",
+                  file=sys.stderr, flush=True)
+        live = {"observe": Pacer(view, realtime=args.realtime, wait=args.live_wait,
+                                 leader=leader),
+                "max_chunk": max(1, int(round(0.1 / scenario.simulation.dt)))}
     try:
         with _spool(scenario, args.record, out) as record_dir:
             result = simulate(scenario, engine=args.engine, record=args.record,
-                              record_dir=record_dir, progress=None)
+                              record_dir=record_dir, progress=None, **live)
             _finish_run(args, scenario, result, out)
-        if view is not None:
-            from ..live import replay
-
-            if not args.quiet:
-                print(f"waiting up to {args.live_wait:g} s for a viewer on {view.url}",
-                      file=sys.stderr, flush=True)
-            replay(view, result, realtime=args.realtime, wait=args.live_wait)
     finally:
         if view is not None:
             view.close()

@@ -183,7 +183,7 @@ def _flat(a, shape):
     return np.ascontiguousarray(np.broadcast_to(a, shape), dtype=float).reshape(-1)
 
 
-def run_zoh(reference, p, t, rec, pose, t_end, recorder, bar):
+def run_zoh(reference, p, t, rec, pose, t_end, recorder, bar, max_chunk=None):
     """Same contract as :func:`phalanx.engines.numpy.run_zoh`."""
     shape = p.shape
     m = int(np.prod(shape))
@@ -208,6 +208,7 @@ def run_zoh(reference, p, t, rec, pose, t_end, recorder, bar):
     kernel = _parallel if m >= _PARALLEL_MIN else _serial
     tail = (1,) * len(shape)
     chunk = max(1, (_CHUNK if not varying else _CHUNK // 2) // m)
+    chunk = min(chunk, max_chunk or chunk)
     dt_all = np.append(np.diff(t), 0.0)
     for k0 in range(0, len(t), chunk):
         tc = t[k0:k0 + chunk]

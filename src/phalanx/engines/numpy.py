@@ -63,7 +63,7 @@ class _SteadyVirtual:
                              np.ones(full, dtype=bool))
 
 
-def run_zoh(reference, p, t, rec, pose, t_end, recorder, bar):
+def run_zoh(reference, p, t, rec, pose, t_end, recorder, bar, max_chunk=None):
     """Zero-order-hold closed loop on the grid t; returns the final pose and phi.
 
     ``pose``: (x, y, theta) shaped like the state ``p.shape``; ``rec``: which grid instants
@@ -73,7 +73,7 @@ def run_zoh(reference, p, t, rec, pose, t_end, recorder, bar):
     x, y, th = (np.broadcast_to(a, shape).astype(float) for a in pose)
     phi = np.zeros(shape)
     tail = (1,) * len(shape)
-    chunk = chunk_steps(int(np.prod(shape)))
+    chunk = min(chunk_steps(int(np.prod(shape))), max_chunk or len(t))
     virtual = _SteadyVirtual(p)
     for k0 in range(0, len(t), chunk):
         tc = t[k0:k0 + chunk]

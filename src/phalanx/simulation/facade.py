@@ -41,8 +41,25 @@ def _choose_engine(engine: str, mode: str, robot_steps: int = AUTO_NUMBA_MIN) ->
     return engine
 
 
+class _Observed:
+    """A recorder that also hands each appended chunk, with its record times, to
+    ``observe(t_rows, chunk)`` as the simulation runs (e.g. a live view pacing it)."""
+
+    def __init__(self, recorder, observe, t_rec):
+        self.recorder, self.observe, self.t_rec, self.row = recorder, observe, t_rec, 0
+
+    def append(self, chunk: dict) -> None:
+        self.recorder.append(chunk)
+        m = len(chunk["x"])
+        self.observe(self.t_rec[self.row:self.row + m], chunk)
+        self.row += m
+
+    def finish(self) -> dict:
+        return self.recorder.finish()
+
+
 def _run(scenario, params: LoopParams, pose, *, mode, engine, record, record_dir, progress,
-         names=None) -> Result:
+         names=None, observe=None, max_chunk=None) -> Result:
     sim = scenario.simulation
     mode = mode or sim.mode
     if mode not in ("zoh", "continuous"):
@@ -63,13 +80,16 @@ def _run(scenario, params: LoopParams, pose, *, mode, engine, record, record_dir
                                                       len(t) * int(np.prod(params.shape)))
     rec = record_mask(len(t), sim.record_every, record)
     recorder = make_recorder(int(rec.sum()), params.shape, record_dir)
+    if observe is not None:
+        recorder = _Observed(recorder, observe, t[rec])
+    kw = {} if max_chunk is None else {"max_chunk": max(1, int(max_chunk))}
     bar = tqdm(total=len(t), disable=(None if progress is None else not progress),
                unit="step", desc=f"{scenario.name} ({mode}, {engine})", leave=False)
     with bar:
         if realistic:
             from .plant import run_plant
 
-            final, _ = run_plant(scenario, params, t, rec, pose, sim.t_end, recorder, bar)
+            final, _ = run_plant(scenario, params, t, rec, pose, sim.t_end, recorder, bar, **kw)
         elif mode == "continuous":
             from .continuous import run_continuous
 
@@ -78,11 +98,11 @@ def _run(scenario, params: LoopParams, pose, *, mode, engine, record, record_dir
         elif engine == "numba":
             from ..engines.numba import run_zoh
 
-            final, _ = run_zoh(reference, params, t, rec, pose, sim.t_end, recorder, bar)
+            final, _ = run_zoh(reference, params, t, rec, pose, sim.t_end, recorder, bar, **kw)
         else:
             from ..engines.numpy import run_zoh
 
-            final, _ = run_zoh(reference, params, t, rec, pose, sim.t_end, recorder, bar)
+            final, _ = run_zoh(reference, params, t, rec, pose, sim.t_end, recorder, bar, **kw)
     t_rec = t[rec]
     lead = leader_at(reference, t_rec, sim.t_end)
     leader = {f: np.asarray(getattr(lead, f), dtype=float) for f in LEADER_FIELDS}
@@ -92,7 +112,8 @@ def _run(scenario, params: LoopParams, pose, *, mode, engine, record, record_dir
 
 
 def simulate(scenario, *, mode: str | None = None, engine: str = "auto",
-             record: str = "every", record_dir=None, progress: bool | None = False) -> Result:
+             record: str = "every", record_dir=None, progress: bool | None = False,
+             observe=None, max_chunk: int | None = None) -> Result:
     """Simulate a :class:`~phalanx.scenarios.Scenario`.
 
     Parameters
@@ -107,6 +128,12 @@ def simulate(scenario, *, mode: str | None = None, engine: str = "auto",
     record_dir : stream the recorded samples to ``<record_dir>/<field>.npy`` instead of
         memory (memory stays bounded by one chunk); the result reads them memory-mapped.
     progress : show a progress bar (tqdm) on stderr; None shows it only on a terminal.
+    observe : ``observe(t_rows, chunk)``, called with each chunk of recorded samples (their
+        times (m,) and a dict field -> (m, ...) array, valid during the call) as the
+        simulation produces them: a live view can publish, or pace, the run with it.
+    max_chunk : at most this many control steps per chunk in zoh mode (default: chunks
+        sized by memory), so that ``observe`` is called often; the results do not depend on
+        it.  The continuous mode hands over its samples once per piece between breakpoints.
 
     Returns
     -------
@@ -115,7 +142,8 @@ def simulate(scenario, *, mode: str | None = None, engine: str = "auto",
     params = LoopParams.from_scenario(scenario)
     pose = initial_poses(scenario, scenario.reference(), params)
     return _run(scenario, params, pose, mode=mode, engine=engine, record=record,
-                record_dir=record_dir, progress=progress)
+                record_dir=record_dir, progress=progress, observe=observe,
+                max_chunk=max_chunk)
 
 
 def _batched(name: str, value, n: int, b: int | None):

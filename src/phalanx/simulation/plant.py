@@ -80,7 +80,7 @@ class Events:
         return mask
 
 
-def run_plant(scenario, p, t, rec, pose, t_end, recorder, bar):
+def run_plant(scenario, p, t, rec, pose, t_end, recorder, bar, max_chunk=None):
     """The realistic loop on the control grid t; returns the final true pose and phi."""
     sim = scenario.simulation
     model = scenario.model.build() if scenario.model is not None else None
@@ -121,7 +121,8 @@ def run_plant(scenario, p, t, rec, pose, t_end, recorder, bar):
     from .recording import ChunkBuffer
 
     # one chunk of recorded rows at a time, streamed to the recorder (bounded memory)
-    chunk = ChunkBuffer(recorder, max(1, min(chunk_steps(n), int(rec.sum()))), (n,))
+    rows = min(chunk_steps(n), int(rec.sum()), max_chunk or len(t))
+    chunk = ChunkBuffer(recorder, max(1, rows), (n,))
     for k, tk in enumerate(t):
         # 1. measurement: noisy, delayed, maybe lost
         true = np.stack([*model.pose(state), *model.velocity(state)])
