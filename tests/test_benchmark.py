@@ -234,3 +234,19 @@ def test_cli_benchmark(tmp_path, capsys):
     assert "1 cases x 1 laws" in capsys.readouterr().out
     assert main(["benchmark", "--laws", "nope", "--out", str(out)]) == 2
     assert "unknown law" in capsys.readouterr().err
+
+
+def test_dask_cluster_gives_the_local_results(small_bench, tmp_path):
+    distributed = pytest.importorskip(
+        "distributed", reason="dask.distributed is not installed (pip install "
+        "'phalanx[cluster]')")
+    _, local = small_bench
+    with distributed.LocalCluster(protocol="tcp://", host="127.0.0.1", n_workers=1,
+                                  threads_per_worker=1, scheduler_port=0,
+                                  processes=False, dashboard_address=None) as cluster:
+        remote = run_benchmark(tmp_path / "dask", laws="paper,lookahead",
+                               cases="paper,noise-delay", quick=True,
+                               scheduler=cluster.scheduler_address, progress=False)
+    assert remote["ran"] == 4
+    want = {r["id"]: (r["fingerprint"]["id"], r["mean"]) for r in local["results"]}
+    assert {r["id"]: (r["fingerprint"]["id"], r["mean"]) for r in remote["results"]} == want

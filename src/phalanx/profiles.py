@@ -79,6 +79,8 @@ _TB3 = ("ROBOTIS TurtleBot3 e-Manual, Specifications (emanual.robotis.com/docs/e
 _TB4 = ("TurtleBot4 user manual, Features (turtlebot.github.io/turtlebot4-user-manual/"
         "overview/features.html); iRobot Create 3 hardware overview "
         "(iroboteducation.github.io/create3_docs/hw/overview/)")
+_C3 = ("the Create 3's URDF, github.com/iRobotEducation/create3_sim, irobot_create_description/"
+       "urdf/")
 _RBT = ("Robotarium python simulator, rps/robotarium_abc.py (github.com/robotarium/"
         "robotarium_python_simulator): robot_diameter, wheel_radius, base_length, "
         "max_linear_velocity, max_angular_velocity, max_wheel_velocity, boundaries")
@@ -93,8 +95,9 @@ PROFILES = {
     "turtlebot3-waffle-pi": Profile("turtlebot3-waffle-pi", radius=0.208, wheel_radius=0.033,
                                     axle_length=0.287, wheel_speed_max=0.26 / 0.033,
                                     v_max=0.26, omega_max=1.82),
-    "turtlebot4": Profile("turtlebot4", radius=0.171, wheel_radius=0.036, axle_length=0.235,
-                          wheel_speed_max=0.306 / 0.036, v_max=0.306, omega_max=1.90),
+    "turtlebot4": Profile("turtlebot4", radius=0.171, wheel_radius=0.03575,
+                          axle_length=0.233, wheel_speed_max=0.306 / 0.03575, v_max=0.306,
+                          omega_max=1.90),
     "gritsbot": Profile("gritsbot", radius=0.055, wheel_radius=0.016, axle_length=0.105,
                         wheel_speed_max=0.2 / 0.016, v_max=0.2,
                         omega_max=2 * 0.2 / 0.11, arena=(-1.6, -1.0, 3.2, 2.0)),
@@ -118,8 +121,8 @@ SOURCES = {
         "v_max": "0.26 m/s; " + _TB3, "omega_max": "1.82 rad/s (104.3 deg/s); " + _TB3},
     "turtlebot4": {
         "radius": "half the 341.8 mm diameter; " + _TB4,
-        "wheel_radius": "half the Create 3's 72 mm wheel diameter; " + _TB4,
-        "axle_length": "the Create 3's 235 mm wheel base; " + _TB4,
+        "wheel_radius": "3.575 cm (wheel.urdf.xacro); " + _C3,
+        "axle_length": "distance_between_wheels 23.3 cm (create3.urdf.xacro); " + _C3,
         "wheel_speed_max": "v_max / wheel_radius",
         "v_max": "0.306 m/s, the Create 3's top speed (0.31 m/s in safe mode); " + _TB4,
         "omega_max": "1.90 rad/s; " + _TB4},
