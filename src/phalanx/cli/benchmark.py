@@ -60,5 +60,28 @@ def cmd_benchmark(args) -> int:
                   f"{secs[big]:.1f} s ({100 * secs[big] / total if total else 0:.0f}%)")
         for rid in bad:
             print(f"not ok (diverged or n/a): {rid}")
+        for line in _winners(bench):
+            print(line)
         print(f"wrote {out}")
     return 1 if (args.strict and bad) else 0
+
+
+def _winners(bench) -> list[str]:
+    """One line per case: the laws ranked by RMS position error (the full tables are in the
+    folder), at most 100 columns."""
+    by_case = {}
+    for r in bench["results"]:
+        value = (r.get("mean") or {}).get("position_error_rms")
+        if r.get("status") == "ok" and value is not None:
+            by_case.setdefault(r["case"], []).append((value, r["law"]))
+    if not by_case:
+        return []
+    width = max(len(c) for c in by_case)
+    lines = ["RMS position error per case (m): the best three laws, and the last"]
+    for case, rows in by_case.items():
+        rows = sorted(rows)
+        ranked = "  ".join(f"{law} {v:.2g}" for v, law in rows[:3])
+        if len(rows) > 3:
+            ranked += f"  ... last {rows[-1][1]} {rows[-1][0]:.2g}"
+        lines.append(f"  {case.ljust(width)}  {ranked}")
+    return lines
