@@ -6,7 +6,8 @@ Each frame is drawn with matplotlib's Agg canvas of a fixed size, by blitting (s
 path, its virtual robot as a ghosted triangle (faint, with a dashed outline up to
 :data:`GROUPS` robots) with a faint path, the virtual leader's path dotted, the time in a
 label and the speed-up in the title.  MP4 is encoded by x264's "ultrafast" preset (a third of
-the CPU time of its default, for files about 3 times larger), fed RGBA frames without a copy.
+the CPU time of its default, for files about 3 times larger) in one thread (the other core
+draws), fed RGBA frames by a writer thread so that drawing and encoding overlap.
 Frame k shows the run at ``t0 + k * speed / fps`` (poses
 interpolated linearly between recorded samples), so a video of ``speed`` x real time at
 ``fps`` frames per second has ``floor((t_end - t0) * fps / speed) + 1`` frames.
@@ -96,6 +97,21 @@ def _compound(verts: np.ndarray, groups, closed: bool = False) -> list:
     return [MPath(verts[idx].reshape(-1, 2), np.tile(unit, idx.size)) for idx in groups]
 
 
+def _spacing(x: np.ndarray, y: np.ndarray, sample: int = 256) -> float:
+    """The median distance (m) from a robot to its nearest neighbour, over at most
+    ``sample`` robots (evenly spread in index) against all; inf for fewer than 2 robots or
+    when all coincide.  Triangles are sized by it, so that they do not overlap."""
+    n = len(x)
+    if n < 2:
+        return math.inf
+    idx = np.unique(np.linspace(0, n - 1, min(n, sample)).astype(int))
+    d = np.hypot(x[idx, None] - x[None], y[idx, None] - y[None])
+    d[np.arange(idx.size), idx] = np.inf
+    near = d.min(axis=1)
+    near = near[near > 0]
+    return float(np.median(near)) if near.size else math.inf
+
+
 def _number(value, what, *, allow_none=False):
     if value is None and allow_none:
         return None
@@ -152,7 +168,7 @@ class _Scene:
         xs = np.concatenate([self.act[0].ravel(), self.ref[0].ravel()])
         ys = np.concatenate([self.act[1].ravel(), self.ref[1].ravel()])
         span = max(float(np.ptp(xs)), float(np.ptp(ys)), 1e-3)
-        self.size = 0.025 * span
+        self.size = min(0.025 * span, 0.45 * _spacing(self.ref[0][0], self.ref[1][0]))
         pad = 0.05 * span + self.size
         ax.set_xlim(float(xs.min()) - pad, float(xs.max()) + pad)
         ax.set_ylim(float(ys.min()) - pad, float(ys.max()) + pad)
@@ -181,7 +197,7 @@ class _Scene:
         self.decimals = max(2, int(math.ceil(-math.log10(step))) + 1) if step > 0 else 2
         self.label = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", ha="left",
                              family="monospace", fontsize="medium",
-                             bbox={"boxstyle": "round", "facecolor": "white", "alpha": 0.8},
+                             bbox={"boxstyle": "round", "facecolor": "white"},
                              animated=True)
         handles = [Line2D([], [], color="0.2", linewidth=1.4, label="robot"),
                    Line2D([], [], color="0.6", linewidth=0.8, label="virtual robot")]
@@ -196,6 +212,61 @@ class _Scene:
         self.layer = None  # the background with the trails drawn so far (trail None)
         self.last = None  # (time, actual now, virtual now) of the previous frame
         self.width, self.height = self.canvas.get_width_height()
+        t_big = max(abs(float(times[0])), abs(float(times[-1]))) if len(times) else 0.0
+        sign = 1 if len(times) and float(np.min(times)) < 0 else 0
+        self.field = len(f"{t_big:.{self.decimals}f}") + sign
+        self.glyphs = self._glyphs()
+
+    def _label_text(self, chars: str) -> str:
+        return f"t = {chars} s"
+
+    def _glyphs(self):
+        """The time label pre-rendered: for each character a label can show, the label with
+        that character in every cell of its fixed-width number field (monospace), as pixel
+        arrays; a frame's label is pasted from these, cell by cell, with no text layout
+        (which was 40% of a frame).  None when the pixels cannot be had (then the label is
+        drawn as text)."""
+        try:
+            buf = np.asarray(self.canvas.buffer_rgba())
+            if not buf.flags.writeable:
+                return None
+            renderer = self.canvas.get_renderer()
+            images = {}
+            box = None
+            for ch in "0123456789.- ":
+                self.label.set_text(self._label_text(ch * self.field))
+                self.canvas.restore_region(self.background)
+                self.ax.draw_artist(self.label)
+                if box is None:
+                    ext = self.label.get_bbox_patch().get_window_extent(renderer)
+                    x0, x1 = max(0, int(ext.x0) - 2), min(self.width, int(ext.x1) + 3)
+                    y0 = max(0, self.height - int(ext.y1) - 3)
+                    y1 = min(self.height, self.height - int(ext.y0) + 2)
+                    box = (slice(y0, y1), slice(x0, x1))
+                    text = self.label.get_window_extent(renderer)
+                    prop = self.label.get_fontproperties()
+                    w_pre = renderer.get_text_width_height_descent("t = ", prop, False)[0]
+                    w_one = renderer.get_text_width_height_descent("0" * 10, prop, False)[0]
+                    adv = w_one / 10
+                    start = text.x0 + w_pre - x0
+                    cuts = [int(round(start + k * adv)) for k in range(self.field + 1)]
+                images[ch] = buf[box].copy()
+            self.canvas.restore_region(self.background)
+        except Exception:  # any backend detail missing: draw the label as text
+            return None
+        return {"box": box, "images": images, "cuts": cuts}
+
+    def _paste_label(self, number: str) -> bool:
+        g = self.glyphs
+        if g is None or len(number) != self.field or any(c not in g["images"] for c in number):
+            return False
+        out = g["images"][" "].copy()
+        cuts = g["cuts"]
+        for k, ch in enumerate(number):
+            if ch != " ":
+                out[:, cuts[k]:cuts[k + 1]] = g["images"][ch][:, cuts[k]:cuts[k + 1]]
+        np.asarray(self.canvas.buffer_rgba())[g["box"]] = out
+        return True
 
     def _segments(self, pose, lo, hi, start, now):
         """(N, K, 2) vertices: ``start`` (x, y of N robots, or None), the recorded samples
@@ -251,11 +322,50 @@ class _Scene:
             draw(self.trails)
         self._move(self.ghosts, triangles(*now_r, self.size))
         self._move(self.bodies, triangles(*now_a, self.size))
-        self.label.set_text(f"t = {tf:.{self.decimals}f} s")
+        number = f"{tf:>{self.field}.{self.decimals}f}"
         draw(self.ghosts)
         draw(self.bodies)
-        draw(self.label)
+        if not self._paste_label(number):
+            self.label.set_text(self._label_text(number))
+            draw(self.label)
         return np.asarray(self.canvas.buffer_rgba())
+
+
+def _encode(writer, scene, times, bar, queued: int = 8) -> None:
+    """Draw the frames here and hand copies to a thread that writes them to ffmpeg's pipe
+    (the write blocks while ffmpeg encodes, and releases the GIL), so that drawing and
+    encoding overlap; at most ``queued`` frames wait.  Closes the writer; the thread's
+    error, if any, is raised here."""
+    import queue
+    import threading
+
+    frames: queue.Queue = queue.Queue(maxsize=queued)
+    failed: list = []
+
+    def feed():
+        try:
+            while (frame := frames.get()) is not None:
+                if not failed:
+                    writer.send(frame)
+        except BaseException as exc:  # noqa: BLE001  (re-raised in the caller)
+            failed.append(exc)
+            while frames.get() is not None:  # let the producer finish
+                pass
+
+    thread = threading.Thread(target=feed, name="phalanx-ffmpeg", daemon=True)
+    thread.start()
+    try:
+        for tf in times:
+            if failed:
+                break
+            frames.put(scene.draw(float(tf)).copy())
+            bar.update(1)
+    finally:
+        frames.put(None)
+        thread.join()
+        writer.close()
+    if failed:
+        raise failed[0]
 
 
 def animate(result, out, *, fps: float = 30.0, speed: float = 1.0, trail: float | None = None,
@@ -299,14 +409,9 @@ def animate(result, out, *, fps: float = 30.0, speed: float = 1.0, trail: float 
                 str(tmp), (scene.width, scene.height), fps=fps, codec="libx264",
                 pix_fmt_in="rgba", pix_fmt_out="yuv420p", quality=7,
                 macro_block_size=16, ffmpeg_log_level="error",
-                output_params=["-preset", "ultrafast"])  # 1/3 of the CPU of "medium"
+                output_params=["-preset", "ultrafast", "-threads", "1"])  # see the docstring
             writer.send(None)
-            try:
-                for tf in times:
-                    writer.send(scene.draw(float(tf)))
-                    bar.update(1)
-            finally:
-                writer.close()
+            _encode(writer, scene, times, bar)
         else:
             from PIL import Image
 

@@ -47,6 +47,29 @@ def index_colorbar(fig, ax, n: int):
     return bar
 
 
+_SUPER = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076"
+                       "\u2077\u2078\u2079")
+
+
+def _power(value, _pos=None) -> str:
+    """A tick label of a power of ten as plain text with Unicode superscripts (10⁻³, -10²,
+    0): the default labels go through mathtext, which took half the figure's drawing
+    time.  Values between the decades are not labelled."""
+    if value == 0:
+        return "0"
+    k = np.log10(abs(value))
+    if abs(k - round(k)) > 1e-9:
+        return ""
+    return ("-" if value < 0 else "") + "10" + str(int(round(k))).translate(_SUPER)
+
+
+def _plain_decades(ax) -> None:
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+
+    ax.yaxis.set_major_formatter(FuncFormatter(_power))
+    ax.yaxis.set_minor_formatter(NullFormatter())
+
+
 def _lines(ax, t, values, colors, names, legend: bool, **style):
     """One line per robot: ``values`` (T, N) against ``t``; a LineCollection past the legend
     limit (one artist, much faster to draw than N lines)."""
@@ -82,12 +105,14 @@ def figure_errors(result, title: str | None = None):
     shown = np.clip(np.where(np.isfinite(err), err, np.nan), floor, None)
     _lines(ax_p, t, shown, colors, result.names, legend, linewidth=1.2)
     ax_p.set_yscale("log")
+    _plain_decades(ax_p)
     ax_p.set_ylim(floor / 1.5, top * 1.5)
     ax_p.set_ylabel("|(e_x, e_y)| (m)")
     ax_p.set_title(title or "Tracking errors of every robot (eq. 9)")
     eth = np.asarray(result.data["e_theta"], dtype=float)
     _lines(ax_t, t, eth, colors, result.names, legend, linewidth=1.0)
     ax_t.set_yscale("symlog", linthresh=THETA_LINEAR)
+    _plain_decades(ax_t)
     ax_t.set_ylabel(f"e_theta (rad, linear within ±{THETA_LINEAR:g})")
     ax_t.set_xlabel("t (s)")
     for ax in (ax_p, ax_t):

@@ -25,7 +25,8 @@ summarised by the formation metrics of :func:`phalanx.metrics.compute_metrics`.
 * **Output**: ``DIR/summary/`` (written atomically at the end): ``runs.csv`` and
   ``runs.parquet`` (one row per run: run id, grid point, grid values, seed, engine, metrics;
   Parquet needs pyarrow), ``points.csv`` (per grid point: mean and standard deviation of
-  the chosen metric over the seeds) and ``heatmap.png`` / ``heatmap.svg`` (see
+  the chosen metric over the seeds) and ``heatmap.png`` / ``heatmap.svg`` (one grid key: a
+  line plot, logarithmic where the values span a decade; see
   :func:`sweep_figure`).
 """
 
