@@ -253,3 +253,31 @@ def test_no_progress_when_not_on_a_terminal(tmp_path):
                           env={**os.environ, "MPLBACKEND": "Agg"}, cwd=tmp_path, timeout=120)
     assert done.returncode == 0 and done.stderr == "" and done.stdout == ""
     assert Path(out / "errors.png").is_file()
+
+
+def test_large_csv_reads_back_the_same_with_pyarrow(tmp_path, monkeypatch):
+    """The pyarrow reader of large trajectory.csv files gives the csv-module reader's arrays,
+    which are the recorded ones, bit for bit."""
+    pytest.importorskip("pyarrow")
+    import phalanx
+    import phalanx.io.csv_writer as cw
+    from phalanx.results import read_trajectory_csv
+
+    r = phalanx.simulate(phalanx.load_scenario("paper").with_simulation(t_end=3.0))
+    path = tmp_path / "trajectory.csv"
+    r.to_csv(path)
+    monkeypatch.setattr(cw, "ARROW_READ_BYTES", 0)
+    fast = read_trajectory_csv(path)
+    monkeypatch.setattr(cw, "ARROW_READ_BYTES", 1 << 62)
+    slow = read_trajectory_csv(path)
+    assert fast.names == slow.names == r.names
+    np.testing.assert_array_equal(fast.t, r.t)
+    for f in r.data:
+        np.testing.assert_array_equal(fast[f], slow[f])
+        np.testing.assert_array_equal(fast[f], r[f])
+    # a truncated file is refused the same way
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(lines[:-1]) + "\n")
+    monkeypatch.setattr(cw, "ARROW_READ_BYTES", 0)
+    with pytest.raises(ValueError, match="one row per robot"):
+        read_trajectory_csv(path)

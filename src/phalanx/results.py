@@ -126,7 +126,12 @@ def read_trajectory_csv(path) -> Result:
         if tuple(header) != ("t", "robot") + FIELDS:
             raise ValueError(f"{path}: not a phalanx trajectory.csv (expected the columns "
                              f"{','.join(('t', 'robot') + FIELDS)})")
-        rows = list(reader)
+        from .io.csv_writer import read_trajectory_columns
+
+        fast = read_trajectory_columns(path, header)
+        rows = None if fast is not None else list(reader)
+    if fast is not None:
+        return _from_columns(path, *fast)
     if not rows:
         raise ValueError(f"{path}: no data rows")
     names = tuple(dict.fromkeys(r[1] for r in rows))
@@ -140,6 +145,24 @@ def read_trajectory_csv(path) -> Result:
         nums = np.array([[r[0]] + r[2:] for r in rows], dtype=float).reshape(T, N, -1)
     except ValueError as exc:
         raise ValueError(f"{path}: non-numeric value ({exc})") from None
+    if np.any(nums[:, :, 0] != nums[:, :1, 0]):
+        raise ValueError(f"{path}: the robots' rows of one time step have different times")
+    data = {f: nums[:, :, j + 1].copy() for j, f in enumerate(FIELDS)}
+    return Result(t=nums[:, 0, 0].copy(), names=names, data=data)
+
+
+def _from_columns(path, order, nums) -> Result:
+    """A Result from the robot column (R,) and the numbers (R, 1 + len(FIELDS)) of a
+    trajectory.csv, with the checks of :func:`read_trajectory_csv`."""
+    if not len(order):
+        raise ValueError(f"{path}: no data rows")
+    names = tuple(dict.fromkeys(order.tolist()))
+    N = len(names)
+    T, rest = divmod(len(order), N)
+    if rest or not np.array_equal(order, np.tile(np.array(names, dtype=order.dtype), T)):
+        raise ValueError(f"{path}: expected one row per robot ({N}) per recorded time, in "
+                         f"order; the file has {len(order)} rows (truncated or edited?)")
+    nums = nums.reshape(T, N, -1)
     if np.any(nums[:, :, 0] != nums[:, :1, 0]):
         raise ValueError(f"{path}: the robots' rows of one time step have different times")
     data = {f: nums[:, :, j + 1].copy() for j, f in enumerate(FIELDS)}

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["write_trajectory_csv", "have_pyarrow"]
+__all__ = ["write_trajectory_csv", "read_trajectory_columns", "have_pyarrow"]
 
 _SPECIAL = set(',"\r\n')
 #: Tables of at least this many rows use pyarrow (when installed, engine "auto").
@@ -109,3 +109,32 @@ def _numpy_blocks(names):
                  .encode("utf-8"))
 
     return write
+
+
+#: Files of at least this many bytes are read with pyarrow (when installed).
+ARROW_READ_BYTES = 4 << 20
+
+
+def read_trajectory_columns(path, header):
+    """Read a large trajectory.csv with pyarrow's CSV reader: ``(robot names (R,) as str,
+    numbers (R, 1 + len(FIELDS)) float64: t then the fields)``, or None where pyarrow is
+    missing or the file is small (the caller's csv-module path then reads it).  The floats
+    parse to the same float64 as Python's ``float`` (correct rounding), so both paths give
+    the same arrays."""
+    import os
+
+    if os.path.getsize(path) < ARROW_READ_BYTES or not have_pyarrow():
+        return None
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    types = {name: pa.float64() for name in header if name != "robot"}
+    types["robot"] = pa.string()
+    try:
+        table = pacsv.read_csv(path, convert_options=pacsv.ConvertOptions(
+            column_types=types, strings_can_be_null=False))
+    except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
+        raise ValueError(f"{path}: non-numeric value or ragged row ({exc})") from None
+    names = table.column("robot").to_numpy(zero_copy_only=False).astype(str)
+    nums = np.column_stack([table.column(c).to_numpy() for c in header if c != "robot"])
+    return names, nums
