@@ -1,0 +1,117 @@
+"""Scenario settings: time ([simulation]), gains ([controller]), limits ([limits]) and
+metric settings ([metrics]), as frozen dataclasses that validate themselves."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+from .runsize import grid_steps, too_long
+from .values import ScenarioError, number
+
+__all__ = ["MODES", "SimulationConfig", "Gains", "Limits", "MetricsConfig"]
+
+MODES = ("zoh", "continuous")
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """Time settings.  t_end, dt (the control period) and record_dt in s; record_dt defaults
+    to dt and must be a whole multiple of it; plant_dt (the plant's integration step) defaults
+    to dt and must divide it.  mode: "zoh" (sampled control) or "continuous"."""
+
+    t_end: float
+    dt: float = 0.01
+    record_dt: float | None = None
+    mode: str = "zoh"
+    plant_dt: float | None = None
+
+    def __post_init__(self):
+        set_ = object.__setattr__
+        set_(self, "t_end", number("t_end", self.t_end, "s", positive=True))
+        set_(self, "dt", number("dt", self.dt, "s", positive=True))
+        if self.dt > self.t_end:
+            raise ScenarioError(too_long("dt", self.t_end, self.dt), "dt")
+        rec = self.dt if self.record_dt is None else number(
+            "record_dt", self.record_dt, "s", positive=True)
+        ratio = rec / self.dt
+        if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+            raise ScenarioError(
+                f"must be a whole multiple of dt ({self.dt!r} s), got {rec!r}", "record_dt")
+        set_(self, "record_dt", rec)
+        if self.mode not in MODES:
+            raise ScenarioError(
+                f"must be one of {', '.join(map(repr, MODES))}, got {self.mode!r}", "mode")
+        plant = self.dt if self.plant_dt is None else number(
+            "plant_dt", self.plant_dt, "s", positive=True)
+        ratio = self.dt / plant
+        if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+            raise ScenarioError(f"must divide the control period dt ({self.dt!r} s) a whole "
+                                f"number of times, got {plant!r}", "plant_dt")
+        set_(self, "plant_dt", plant)
+
+    @property
+    def plant_steps(self) -> int:
+        """Plant steps per control period."""
+        return int(round(self.dt / self.plant_dt))
+
+    @property
+    def record_every(self) -> int:
+        """Number of control steps between recorded samples."""
+        return int(round(self.record_dt / self.dt))
+
+    @property
+    def steps(self) -> float:
+        """Number of control steps (see :func:`~phalanx.scenarios.runsize.grid_steps`)."""
+        return grid_steps(self.t_end, self.dt)
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Gains of eqs. (11) and (15): k_x (1/s), k_y (1/m^2), k_theta (m^2/s), all > 0.
+    Defaults are the paper's section IV values.  The gains of the other tracking laws are
+    :class:`~phalanx.laws.gains.LawGains` (both have a ``law``)."""
+
+    k_x: float = 1.0
+    k_y: float = 1.0
+    k_theta: float = 10.0
+    law: ClassVar[str] = "paper"
+
+    def __post_init__(self):
+        for name in ("k_x", "k_y", "k_theta"):
+            object.__setattr__(self, name, number(name, getattr(self, name), positive=True))
+
+    def as_dict(self) -> dict[str, float]:
+        return {"k_x": self.k_x, "k_y": self.k_y, "k_theta": self.k_theta}
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Velocity limits of eq. (3): v_max (m/s) and omega_max (rad/s), > 0; inf = no limit."""
+
+    v_max: float = math.inf
+    omega_max: float = math.inf
+
+    def __post_init__(self):
+        for name in ("v_max", "omega_max"):
+            value = getattr(self, name)
+            if value != math.inf:
+                value = number(name, value, "m/s" if name == "v_max" else "rad/s",
+                               positive=True)
+            object.__setattr__(self, name, float(value))
+
+
+@dataclass(frozen=True)
+class MetricsConfig:
+    """Settings of the run metrics: settle_band (m), the position-error band of the settling
+    time; robot_radius (m), the radius for close approaches (two robots closer than twice
+    it).  Defaults: 1 cm, and 0.04 m for the paper's small robot-soccer robots."""
+
+    settle_band: float = 0.01
+    robot_radius: float = 0.04
+
+    def __post_init__(self):
+        for name in ("settle_band", "robot_radius"):
+            object.__setattr__(self, name, number(name, getattr(self, name), "m",
+                                                  positive=True))
