@@ -19,7 +19,6 @@ import numpy as np
 import pytest
 
 import phalanx
-import phalanx.engines.numba as numba_engine
 import phalanx.engines.numpy as numpy_engine
 from phalanx import FIELDS
 from phalanx.engines import numba_available
@@ -231,6 +230,8 @@ def numba_bound(n: int, every: int) -> int:
     """The numba engine's: its output of one chunk (the 14 fields of the recorded rows) twice
     (the last chunk's is alive while the next is allocated), one field's copy, the leader's
     samples, plus 48 float64 per robot and 1 MiB."""
+    import phalanx.engines.numba as numba_engine
+
     steps = max(1, numba_engine._CHUNK // n)
     rows = -(-steps // every) + 1
     return ((2 * len(FIELDS) + 1) * rows + 48) * n * F8 + 16 * steps * F8 + MIB

@@ -182,7 +182,7 @@ def test_seeds_differ_and_are_common_across_points(small_sweep):
 
 def test_parquet_equals_csv(small_sweep):
     pq = pytest.importorskip("pyarrow.parquet", reason="pyarrow is not installed: no Parquet "
-                             "output to check (pip install 'phalanx[cluster]')")
+                             "output to check (extra [parquet])")
     _, out, done = small_sweep
     table = pq.read_table(out / "summary" / "runs.parquet").to_pydict()
     assert list(table) == list(done.rows[0])
