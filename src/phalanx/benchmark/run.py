@@ -170,51 +170,13 @@ def _thin_paths(one) -> dict:
 # -- execution ---------------------------------------------------------------------------
 
 def _execute(tasks, scheduler, workers):
-    """Yield each task's record as it finishes (as :mod:`phalanx.sweep` runs its tasks)."""
-    if not tasks:
-        return
-    if scheduler is not None:
-        from ..sweep.run import _check_scheduler
+    """Yield each task's record as it finishes, run as :mod:`phalanx.sweep` runs its tasks
+    (serially, a local process pool or a Dask cluster); the biggest tasks start first, so
+    that the 1000-robot case does not finish last."""
+    from ..sweep.run import _execute as execute
 
-        try:
-            from distributed import Client, as_completed
-        except ImportError:
-            from ..errors import install_hint
-
-            raise ValueError("--scheduler: needs dask.distributed; install it with "
-                             f"{install_hint('cluster')}") from None
-        address = _check_scheduler(scheduler)
-        try:
-            client = Client(address, timeout="10s")
-        except OSError as err:
-            raise OSError(f"--scheduler: cannot reach {address}: {err}") from None
-        try:
-            futures = [client.submit(run_task, t, pure=False) for t in tasks]
-            for fut in as_completed(futures):
-                yield fut.result()
-        finally:
-            client.close()
-        return
-    if workers == 1 or len(tasks) == 1:
-        for task in tasks:
-            yield run_task(task)
-        return
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    from ..sweep.run import _worker_init
-
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)),
-                               mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_worker_init)
-    try:
-        # the biggest tasks first, so that the 1000-robot case does not finish last
-        order = sorted(tasks, key=lambda t: -t["scenario"].n_robots if "scenario" in t else 0)
-        futures = [pool.submit(run_task, t) for t in order]
-        for fut in as_completed(futures):
-            yield fut.result()
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    yield from execute(tasks, scheduler, workers, run=run_task,
+                       order=lambda t: -t["scenario"].n_robots if "scenario" in t else 0)
 
 
 def _finished(results: Path, plans: list) -> dict:

@@ -50,16 +50,20 @@ def _worker_init():  # pragma: no cover - runs in the worker processes
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # one process per core already
 
 
-def _execute(tasks, scheduler, workers):
-    """Yield the rows of each task as it finishes."""
+def _execute(tasks, scheduler, workers, run=None, order=None):
+    """Yield the result of ``run(task)`` (default: this module's :func:`run_task`) for each
+    task as it finishes: one after the other, in a local pool of ``workers`` spawned
+    processes, or on the Dask cluster at ``scheduler``.  ``order``: a sort key that decides
+    which tasks start first (e.g. the biggest)."""
+    run = run or run_task
     if not tasks:  # every run is done already: nothing to start
         return
     if scheduler is not None:
-        yield from _execute_dask(tasks, scheduler)
+        yield from _execute_dask(tasks, scheduler, run)
         return
     if workers == 1 or len(tasks) == 1:
         for task in tasks:
-            yield run_task(task)
+            yield run(task)
         return
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -68,7 +72,8 @@ def _execute(tasks, scheduler, workers):
                                mp_context=multiprocessing.get_context("spawn"),
                                initializer=_worker_init)
     try:
-        futures = [pool.submit(run_task, t) for t in tasks]
+        queue = sorted(tasks, key=order) if order is not None else tasks
+        futures = [pool.submit(run, t) for t in queue]
         for fut in as_completed(futures):
             yield fut.result()
     finally:
@@ -81,7 +86,7 @@ def _check_scheduler(address: str) -> str:
     return address
 
 
-def _execute_dask(tasks, address):
+def _execute_dask(tasks, address, run=None):
     try:
         from distributed import Client, as_completed
     except ImportError:
@@ -94,7 +99,7 @@ def _execute_dask(tasks, address):
     except OSError as err:
         raise OSError(f"--scheduler: cannot reach {address}: {err}") from None
     try:
-        futures = [client.submit(run_task, t, pure=False) for t in tasks]
+        futures = [client.submit(run or run_task, t, pure=False) for t in tasks]
         for fut in as_completed(futures):
             yield fut.result()
     finally:
