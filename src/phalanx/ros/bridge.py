@@ -29,7 +29,6 @@ import json
 import math
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -144,30 +143,14 @@ def run_bridge(scenario, namespaces: dict, *, rate: float = 20.0, domain: int = 
     at which it had new odometry.
     """
     from .discovery import Subscriptions, choose_kind, cmd_vel_check, ros_type
-    from .names import CMD_VEL_KINDS, robot_topics
+    from .names import scenario_topics
 
     if not (math.isfinite(rate) and rate > 0):
         raise ValueError(f"--rate: must be a positive number of Hz, got {rate!r}")
     if odom_origin not in ODOM_ORIGINS:
         raise ValueError(f"--odom-origin: must be one of {', '.join(ODOM_ORIGINS)}, got "
                          f"{odom_origin!r}")
-    if stamped:
-        if cmd_vel not in (None, "stamped"):
-            raise ValueError(f"--stamped: conflicts with --cmd-vel {cmd_vel}")
-        cmd_vel = "stamped"
-    if cmd_vel is not None and cmd_vel not in CMD_VEL_KINDS:
-        raise ValueError(f"--cmd-vel: expected one of {', '.join(CMD_VEL_KINDS)}, got "
-                         f"{cmd_vel!r}")
-    names = scenario.names
-    if set(namespaces) != set(names):
-        raise ValueError("namespaces: expected one namespace per robot: "
-                         f"{', '.join(names)}")
-    ns = {name: namespaces[name] for name in names}
-    if topics is None:
-        topics = robot_topics(ns, options={"cmd_vel": cmd_vel})
-    elif cmd_vel is not None:
-        topics = {k: replace(v, kind=cmd_vel) for k, v in topics.items()}
-    rt = [topics[name] for name in names]
+    names, ns, rt, cmd_vel = scenario_topics(scenario, namespaces, topics, cmd_vel, stamped)
     t_end = float(scenario.simulation.t_end if t_end is None else t_end)
     controller = FormationController(scenario, timeout=timeout)
     origin = np.column_stack(initial_poses(scenario))

@@ -27,12 +27,12 @@ from __future__ import annotations
 import math
 import re
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
-__all__ = ["normalize_namespace", "parse_ns_option", "read_namespaces_file", "namespaces",
-           "topic", "dds_topic", "resolve_topic", "frame", "ROS_FILE_KEYS", "ROBOT_KEYS",
-           "CMD_VEL_KINDS", "RobotTopics", "robot_topics", "ROBOT_DEFAULTS"]
+__all__ = ["scenario_topics", "normalize_namespace", "parse_ns_option", "read_namespaces_file",
+           "namespaces", "topic", "dds_topic", "resolve_topic", "frame", "ROS_FILE_KEYS",
+           "ROBOT_KEYS", "CMD_VEL_KINDS", "RobotTopics", "robot_topics", "ROBOT_DEFAULTS"]
 
 #: Per-robot settings: at the top of the [ros] table (for every robot) or in a robot's
 #: inline table of [ros.namespaces] (``leader = {ns = "/tb4", cmd_vel = "stamped"}``).
@@ -279,3 +279,28 @@ def robot_topics(namespaces_: dict, *, file: dict | None = None, options: dict |
                 raise ValueError(f"robots {seen[t]!r} and {name!r} share the topic {t}")
             seen[t] = name
     return out
+
+
+def scenario_topics(scenario, namespaces_: dict, topics: dict | None, cmd_vel, stamped: bool,
+                    kinds=CMD_VEL_KINDS, defaults: dict | None = None):
+    """The robots' names, namespaces and :class:`RobotTopics` (in scenario order) of a bridge
+    or simulator: ``--stamped`` as an alias of ``--cmd-vel stamped``, ``cmd_vel`` one of
+    ``kinds`` (None: each robot's own), one namespace per robot, and ``topics`` (from the
+    namespaces file, or None for :func:`robot_topics` with ``defaults``).  Returns
+    ``(names, ns, topics_in_order, cmd_vel)``."""
+    if stamped:
+        if cmd_vel not in (None, "stamped"):
+            raise ValueError(f"--stamped: conflicts with --cmd-vel {cmd_vel}")
+        cmd_vel = "stamped"
+    if cmd_vel is not None and cmd_vel not in kinds:
+        raise ValueError(f"--cmd-vel: expected one of {', '.join(kinds)}, got {cmd_vel!r}")
+    names = scenario.names
+    if set(namespaces_) != set(names):
+        raise ValueError("namespaces: expected one namespace per robot: "
+                         f"{', '.join(names)}")
+    ns = {name: namespaces_[name] for name in names}
+    if topics is None:
+        topics = robot_topics(ns, options={"cmd_vel": cmd_vel}, defaults=defaults)
+    elif cmd_vel is not None:
+        topics = {k: replace(v, kind=cmd_vel) for k, v in topics.items()}
+    return names, ns, [topics[name] for name in names], cmd_vel

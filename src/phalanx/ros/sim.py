@@ -37,7 +37,6 @@ import json
 import math
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -83,7 +82,7 @@ def run_sim(scenario, namespaces: dict, *, rate: float = 50.0, domain: int = 0,
     Returns the final state (see the module docstring), also written as JSON to ``out`` if
     given.
     """
-    from .names import robot_topics
+    from .names import scenario_topics
 
     if not (math.isfinite(rate) and rate > 0):
         raise ValueError(f"--rate: must be a positive number of Hz, got {rate!r}")
@@ -94,22 +93,9 @@ def run_sim(scenario, namespaces: dict, *, rate: float = 50.0, domain: int = 0,
                              f"{value!r}")
     if odom_origin not in ("world", "start"):
         raise ValueError(f"--odom-origin: must be world or start, got {odom_origin!r}")
-    if stamped:
-        if cmd_vel not in (None, "stamped"):
-            raise ValueError(f"--stamped: conflicts with --cmd-vel {cmd_vel}")
-        cmd_vel = "stamped"
-    if cmd_vel not in (None, "twist", "stamped"):
-        raise ValueError(f"--cmd-vel: ros-sim takes twist or stamped, got {cmd_vel!r}")
-    names = scenario.names
-    if set(namespaces) != set(names):
-        raise ValueError("namespaces: expected one namespace per robot: "
-                         f"{', '.join(names)}")
-    ns = {name: namespaces[name] for name in names}
-    if topics is None:
-        topics = robot_topics(ns, options={"cmd_vel": cmd_vel}, defaults={"cmd_vel": "twist"})
-    elif cmd_vel is not None:
-        topics = {k: replace(v, kind=cmd_vel) for k, v in topics.items()}
-    rt = [topics[name] for name in names]
+    names, ns, rt, cmd_vel = scenario_topics(scenario, namespaces, topics, cmd_vel, stamped,
+                                             kinds=("twist", "stamped"),
+                                             defaults={"cmd_vel": "twist"})
     for name, r in zip(names, rt, strict=True):
         if r.kind not in ("twist", "stamped"):
             raise ValueError(f"{name}: ros-sim's cmd_vel is twist or stamped (one type per "
