@@ -261,7 +261,7 @@ def test_check_reports_steps_and_recording_size(capsys):
     assert main(["check", "paper"]) == 0
     out = capsys.readouterr().out
     steps = math.floor(PAPER_T_END / 0.01) + 1  # and the shorter last step to t_end
-    assert f"{steps} steps of 0.01 s" in out
+    assert f"{steps} control steps of 0.01 s" in out
     assert f"recording {(steps + 1) * 48 * 8 / 1e6:.3g} MB" in out
 
 

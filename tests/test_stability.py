@@ -365,7 +365,8 @@ def test_cli_stability_json_and_marginal_file(tmp_path, capsys):
     path = tmp_path / "stop.toml"
     path.write_text(STOP.format(t_end=7.0), encoding="utf-8")
     assert main(["stability", str(path)]) == 0  # exit 0 also when not stable everywhere
-    assert "only marginally stable" in capsys.readouterr().out
+    # the verdict is wrapped to 100 columns: compare with the line breaks taken out
+    assert "only marginally stable" in " ".join(capsys.readouterr().out.split())
     assert main(["stability", str(path), "--json", "--t-end", "8"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["marginal"] and data["t_end"] == 8.0
@@ -412,7 +413,8 @@ def test_cli_gains_prints_the_poles_of_the_paper_gains(capsys):
     assert same_roots(parse_complex_list(line_after(capsys.readouterr().out, "poles (1/s):")),
                       eig, 1e-10)
     assert main(["gains", "--v", "0", "--omega", "0"]) == 0
-    assert "only marginally stable" in capsys.readouterr().out
+    # the verdict is wrapped to 100 columns: compare with the line breaks taken out
+    assert "only marginally stable" in " ".join(capsys.readouterr().out.split())
 
 
 @pytest.mark.parametrize("flag, target", [("--decay", 0.5), ("--decay", 3.0),

@@ -244,7 +244,7 @@ def scenario_sampling_warning(scenario) -> str | None:
 def _at(entry: dict, fmt: str = ".4g", key: str = "min") -> str:
     if entry[key] is None:
         return "-" if entry["t"] is None else "unbounded"
-    return f"{entry[key]:{fmt}} at t = {entry['t']:.4g}"
+    return f"{entry[key]:{fmt}} @ {entry['t']:.4g}"
 
 
 def _intervals(runs) -> str:
@@ -286,19 +286,20 @@ def _verdict(summary: dict) -> list[str]:
 
 
 def format_stability(summary: dict) -> str:
-    """A plain-text table of :func:`stability_summary`, one row per robot, and a verdict."""
+    """A plain-text table of :func:`stability_summary`, one row per robot, and a verdict;
+    lines of at most about 100 columns (a legend names the short headers)."""
     marg = summary["marginal"]
     dt = summary["dt"]
-    head = ("robot", "Routh", "slowest decay (1/s)", "min damping", "marginal (s)",
-            "eig agree", "largest stable dt (s)")
+    head = ("robot", "Routh", "decay (1/s)", "damping", "marginal (s)", "eig ok",
+            "max dt (s)")
     if marg:
-        head = head[:4] + ("decay outside marginal",) + head[4:]
+        head = head[:4] + ("decay off marg.",) + head[4:]
     if dt is not None:
-        head = head + (f"max |z| at dt = {dt:g} s",)
+        head = head + ("max |z|",)
     rows = []
     for name, r in summary["robots"].items():
         routh = "yes" if r["routh_everywhere"] else (
-            f"no ({r['n_unstable']} unstable)" if r["n_unstable"] else "marginal")
+            f"no ({r['n_unstable']})" if r["n_unstable"] else "marginal")
         agree = r["agree"] and (r["sampled"] is None or r["sampled"]["agree"])
         n_dis = r["n_disagree"] + (r["sampled"]["n_disagree"] if r["sampled"] else 0)
         row = (name, routh, _at(r["slowest_decay"]), _at(r["min_damping"], ".3f"),
@@ -312,17 +313,32 @@ def format_stability(summary: dict) -> str:
     widths = [max(len(x[j]) for x in [head, *rows]) for j in range(len(head))]
     loop = f"zoh loop sampled at dt = {dt:g} s" if dt is not None else "continuous loop"
     lines = [f"scenario {summary['scenario']!r}: frozen-time linearisation, eqs. (17)-(19), "
-             f"{loop}, {summary['n_samples']} samples, t = {summary['t_start']:.6g}.."
-             f"{summary['t_end']:.6g} s"]
+             f"{loop}", f"{summary['n_samples']} samples, t = {summary['t_start']:.6g}.."
+             f"{summary['t_end']:.6g} s; 'x @ t': the value x and the time t (s) it is reached"]
     lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
               for row in [head, *rows]]
+    lines.append("decay: slowest decay rate; damping: smallest damping ratio; eig ok: the "
+                 "eigenvalues agree with the tests; max dt: largest stable control period" + (
+                     f"; max |z|: largest eigenvalue modulus at dt = {dt:g} s"
+                     if dt is not None else ""))
     lines += _verdict(summary)
     sampled_agree = all(r["sampled"]["agree"] for r in summary["robots"].values()
                         if r["sampled"])
     jury = " (and Jury's test with the sampled loop's)" if dt is not None else ""
     if summary["agree"] and sampled_agree:
-        lines.append(f"eigenvalues agree with Routh-Hurwitz{jury} at every sample "
-                     f"(tolerance {summary['eig_tol']:g} x max(1, max|A_ij|))")
+        lines.append(f"eigenvalues agree with Routh-Hurwitz{jury} at every sample")
+        lines.append(f"(tolerance {summary['eig_tol']:g} x max(1, max|A_ij|))")
     else:
         lines.append(f"WARNING: eigenvalues and Routh-Hurwitz{jury} disagree at some samples")
-    return "\n".join(lines)
+    return "\n".join(_fit(lines))
+
+
+def _fit(lines, width: int = 100):
+    """Lines wrapped to ``width`` columns (continuations indented), for a terminal."""
+    import textwrap
+
+    out = []
+    for line in lines:
+        out += textwrap.wrap(line, width, subsequent_indent="  ", break_on_hyphens=False) \
+            if len(line) > width else [line]
+    return out

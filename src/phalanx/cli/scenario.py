@@ -326,8 +326,9 @@ def cmd_check(args) -> int:
     from ..scenarios.runsize import format_bytes
 
     print(f"{s.source}: ok ({s.n_robots} robots, leader: {leader}{changes}, "
-          f"t_end {s.simulation.t_end:g} s, {s.simulation.steps:.0f} steps of "
-          f"{s.simulation.dt:g} s, recording {format_bytes(s.recording_bytes())})")
+          f"t_end {s.simulation.t_end:g} s)")
+    print(f"  {s.simulation.steps:.0f} control steps of {s.simulation.dt:g} s, recording "
+          f"{format_bytes(s.recording_bytes())}")
     import sys
 
     from ..diagnostics import reference_warnings
