@@ -283,6 +283,17 @@ class FormationController:
                 *(np.where(here, a, b) for a, b in zip(err, errs, strict=True)))
         vr = type(vr)(**ref)
         self._phi = np.array(vr.phi, dtype=float)
+        if self.params.safety is not None:
+            # The safety filter, as in the simulator; robots without a fresh pose keep a zero
+            # command (a zero limit), and the others avoid their last known poses.
+            seen = np.all(np.isfinite(self._pose), axis=1)
+            v_max = np.where(active, np.broadcast_to(self.params.v_max, (self.n,)), 0.0)
+            w_max = np.where(active, np.broadcast_to(self.params.omega_max, (self.n,)), 0.0)
+            if seen.any():
+                vf, wf = np.zeros(self.n), np.zeros(self.n)
+                vf[seen], wf[seen] = self.params.safety.filter_subset(
+                    seen, meas[0], meas[1], meas[2], applied[0], applied[1], v_max, w_max, t)
+                applied = np.stack([vf, wf])
         self._v, self._omega = applied[0].copy(), applied[1].copy()
         self._error = TrackingError(*(np.where(active, e, np.nan) for e in errs))
         self._active = active

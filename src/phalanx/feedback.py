@@ -56,6 +56,9 @@ class LoopParams:
     omega_max: np.ndarray
     law_index: np.ndarray | None = None
     law_gains: np.ndarray | None = None
+    #: The safety filter (:class:`phalanx.safety.loop.LoopFilter`) applied after the law and
+    #: the saturation, or None (``[safety] method = "none"``, the default).
+    safety: object = None
 
     @classmethod
     def from_scenario(cls, scenario) -> LoopParams:
@@ -64,8 +67,13 @@ class LoopParams:
         k_x, k_y, k_theta = scenario.gain_arrays()
         v_max, omega_max = scenario.limit_arrays()
         laws = law_arrays(scenario)
+        safety = None
+        if getattr(getattr(scenario, "safety", None), "method", "none") != "none":
+            from .safety.loop import build_filter
+
+            safety = build_filter(scenario)
         return cls(scenario.offset_model(), k_x, k_y, k_theta, v_max, omega_max,
-                   *(laws or (None, None)))
+                   *(laws or (None, None)), safety=safety)
 
     @cached_property
     def law_groups(self) -> tuple:

@@ -39,6 +39,8 @@ class Result:
     mode : "zoh" or "continuous".
     final : the poses x, y, theta at t_end (whatever was recorded), each shaped like a state.
     engine : the engine that ran it ("numpy" or "numba").
+    safety : the safety filter's counters over the run
+        (:meth:`phalanx.safety.loop.LoopFilter.summary`), None where no filter ran.
 
     A batch run (:func:`~phalanx.simulation.simulate_batch`) has fields shaped (T, B, N).
     """
@@ -51,6 +53,7 @@ class Result:
     mode: str = "zoh"
     final: dict = field(default_factory=dict)
     engine: str = "numpy"
+    safety: dict | None = None
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.data[name]

@@ -88,7 +88,10 @@ def run_zoh(reference, p, t, rec, pose, t_end, recorder, bar, max_chunk=None):
         fields = vrs._fields
         for j, k in enumerate(range(k0, k0 + len(tc))):
             vr = vrs._make(a[j] for a in vrs)
-            _, v, w = closed_loop(x, y, th, vr, p)
+            err, v, w = closed_loop(x, y, th, vr, p)
+            if p.safety is not None:  # the safety filter, after the law and (3)
+                v, w = p.safety(x, y, th, v, w, p.v_max, p.omega_max, t[k],
+                                np.hypot(err.e_x, err.e_y))
             if rc[j]:
                 state[:, r] = (x, y, th, v, w)
                 r += 1

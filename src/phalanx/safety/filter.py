@@ -195,7 +195,7 @@ class SafetyFilter:
 
     def _record(self, out: FilterOutput, u0, t):
         n = len(u0)
-        if self.changed_steps is None:
+        if self.changed_steps is None or len(self.changed_steps) != n:  # (re)start the counts
             self.changed_steps = np.zeros(n, dtype=np.int64)
             self.change_sum = np.zeros(n)
         self.steps += 1

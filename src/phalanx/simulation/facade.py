@@ -76,6 +76,16 @@ def _run(scenario, params: LoopParams, pose, *, mode, engine, record, record_dir
     if realistic and engine == "numba":
         raise ValueError("engine: the numba engine runs the ideal loop; models, faults, events "
                          "and actual-leader robots run on the numpy engine")
+    if params.safety is not None:
+        if mode == "continuous":
+            raise ValueError("mode: the safety filter ([safety] method = \"cbf\") runs in "
+                             "mode 'zoh' so far")
+        if engine == "numba":
+            raise ValueError("engine: the safety filter ([safety] method = \"cbf\") runs on "
+                             "the numpy engine so far")
+        if len(params.shape) != 1:
+            raise ValueError("the safety filter runs one scenario at a time, not a batch")
+        engine = "numpy"
     engine = "numpy" if realistic else _choose_engine(engine, mode,
                                                       len(t) * int(np.prod(params.shape)))
     rec = record_mask(len(t), sim.record_every, record)
@@ -108,7 +118,8 @@ def _run(scenario, params: LoopParams, pose, *, mode, engine, record, record_dir
     leader = {f: np.asarray(getattr(lead, f), dtype=float) for f in LEADER_FIELDS}
     return Result(t=t_rec, names=names or scenario.names, data=recorder.finish(),
                   leader=leader, scenario=scenario, mode=mode,
-                  final=dict(zip(("x", "y", "theta"), final, strict=True)), engine=engine)
+                  final=dict(zip(("x", "y", "theta"), final, strict=True)), engine=engine,
+                  safety=None if params.safety is None else params.safety.summary())
 
 
 def simulate(scenario, *, mode: str | None = None, engine: str = "auto",

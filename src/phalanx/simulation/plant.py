@@ -156,6 +156,14 @@ def run_plant(scenario, p, t, rec, pose, t_end, recorder, bar, max_chunk=None):
                 ref[key] = np.where(here, value, ref[key]) if key in ref else value
         vr = type(vr)(**ref)
         phi = vr.phi
+        if p.safety is not None:
+            # The safety filter on the commands sent this period, from the measured poses
+            # (followers of actual leaders took their leader's command before the filter).
+            fresh = cmd_time == tk
+            vf, wf = p.safety(meas[0], meas[1], meas[2], cmd[0], cmd[1], p.v_max, p.omega_max,
+                              tk)
+            cmd = np.where(fresh, np.stack([vf, wf]), cmd)
+            applied = np.where(tk - cmd_time > faults.timeout, 0.0, cmd)
         if rec[k]:
             err = tracking_error(true[0], true[1], true[2], vr.x, vr.y, vr.theta)
             chunk.add(fields_of(true[0], true[1], true[2], vr, err, applied[0], applied[1],
