@@ -101,7 +101,7 @@ profile = "mirosot"
 
 @pytest.mark.parametrize("robot, match", [
     ('profile = "gritsbt"', "did you mean 'gritsbot'"),
-    ('radius = 0.1', "give profile"),
+    ('wheel_radius = 0.03', "give profile"),  # radius alone is a body radius (no profile)
     ('profile = "gritsbot"\nradius = -1.0', "robots\\[0\\].radius"),
 ])
 def test_bad_profiles_are_scenario_errors(robot, match):

@@ -9,15 +9,16 @@ recorded sample of a run, with each robot's :mod:`profile <phalanx.profiles>`:
   (m/s, rad/s; commands after the saturation (3) of the scenario's own limits);
 * ``wheels``: a wheel speed ``|v +- omega L/2| / r`` above wheel_speed_max (rad/s): the
   Robotarium's "actuator limits exceeded";
-* ``collisions``: two robots closer than the sum of their radii (m);
-* ``arena``: a robot's centre outside the arena rectangle (the profile's, e.g. the
-  Robotarium's 3.2 m x 2.0 m, or one given).
+* ``collisions``: two robots closer than the sum of their radii (m; a robot's ``radius`` key,
+  else its profile's);
+* ``arena``: a robot's centre outside the arena rectangle (the one given, else the
+  scenario's ``[arena]``, else the profile's, e.g. the Robotarium's 3.2 m x 2.0 m).
 
 Each check counts the samples where it fails and gives the first time and a one-line reason;
 the run passes when every count is zero.  Robots without a profile are checked against the
-scenario's limits and the scenario's ``metrics.robot_radius`` only (no wheels).  The checks
-see only the recorded samples: record every control period (``record_dt = dt``) to see every
-iteration, as the Robotarium does.
+scenario's limits and their ``radius`` (else the scenario's ``metrics.robot_radius``) only
+(no wheels).  The checks see only the recorded samples: record every control period
+(``record_dt = dt``) to see every iteration, as the Robotarium does.
 """
 
 from __future__ import annotations
@@ -116,13 +117,16 @@ def _robot_arrays(scenario, n):
         if p is not None:
             radius[i], v_max[i], w_max[i] = p.radius, p.v_max, p.omega_max
             wheel_r[i], axle[i], wheel_max[i] = p.wheel_radius, p.axle_length, p.wheel_speed_max
+        if getattr(r, "radius", None) is not None:  # the robot's own radius key
+            radius[i] = r.radius
     return radius, v_max, w_max, wheel_r, axle, wheel_max
 
 
 def deploy_check(result, *, arena=None) -> DeployReport:
     """Screen a recorded run (:class:`~phalanx.results.Result` with its scenario, fields
-    shaped (T, N)).  ``arena``: (x_min, y_min, width, height) m; None takes the robots'
-    profiles' arena (the first one given), else the arena is not checked."""
+    shaped (T, N)).  ``arena``: (x_min, y_min, width, height) m; None takes the scenario's
+    ``[arena]``, else the robots' profiles' arena (the first one given), else the arena is
+    not checked."""
     scenario = result.scenario
     if scenario is None:
         raise ValueError("deploy check: the run has no scenario (needs the robots' limits)")
@@ -161,6 +165,9 @@ def deploy_check(result, *, arena=None) -> DeployReport:
 
     checks.append(_collisions(t, x, y, radius, names))
 
+    if arena is None and getattr(scenario, "arena", None) is not None:
+        (ax0, ax1), (ay0, ay1) = scenario.arena.x, scenario.arena.y
+        arena = (ax0, ay0, ax1 - ax0, ay1 - ay0)
     if arena is None:
         arena = next((r.profile.arena for r in scenario.robots
                       if r.profile is not None and r.profile.arena is not None), None)

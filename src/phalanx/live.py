@@ -55,7 +55,7 @@ class LiveView:
         self.frame_id = frame_id
         self.leader = leader
         self.pairs = links(scenario, self.names, leader)
-        self.obstacles = tuple(getattr(scenario, "obstacles", None) or ())
+        self.obstacles = () if scenario is None else tuple(scenario.obstacles)
         self.length = None
         self.context = fox.Context()
         self.subscribed = threading.Event()  # set at a viewer's first subscription

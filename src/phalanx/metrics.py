@@ -15,6 +15,9 @@ e.g. the shorter last step up to t_end); RMS values are time-weighted,
      "lyapunov": lyapunov_report(result),   # None for "final"
      "lyapunov_check": lyapunov_check(...)}  # absent for "final"
 
+The safety metrics (collisions, clearances, the safety filter's activity:
+:func:`phalanx.safety_metrics.safety_metrics`) are merged into "formation".
+
 :func:`format_metrics` (in :mod:`phalanx.metrics_text`) renders it as a plain-text table.
 """
 
@@ -31,6 +34,13 @@ from .results import (
     check_recorded,
     resolve_settle_band,
     settling_time,
+)
+from .safety_metrics import (
+    GEOMETRY_KEYS,
+    SAFETY_METRICS,
+    SAFETY_ROBOT_METRICS,
+    SAFETY_UNITS,
+    safety_metrics,
 )
 
 __all__ = ["compute_metrics", "format_metrics", "ROBOT_METRICS", "FORMATION_METRICS",
@@ -70,6 +80,7 @@ UNITS = {
     "close_approaches": "count", "close_pairs": "count",
     "shape_error_rms": "m", "shape_error_max": "m", "shape_error_final": "m",
     **GEOMETRY_UNITS,
+    **SAFETY_UNITS,  # collisions, clearances, the safety filter: phalanx.safety_metrics
 }
 
 _NEEDED = ("x", "y", "x_ref", "y_ref", "e_x", "e_y", "e_theta", "v", "omega")
@@ -258,7 +269,7 @@ def compute_metrics(result, *, settle_band=None, robot_radius=None) -> dict:
         })
 
     formation.update(geometry_metrics(t, d["x"], d["y"], d["x_ref"], d["y_ref"]))
-    return {
+    return _with_safety({
         "settings": {"settle_band": band, "robot_radius": radius},
         "recorded": "history",
         "units": dict(UNITS),
@@ -266,7 +277,22 @@ def compute_metrics(result, *, settle_band=None, robot_radius=None) -> dict:
         "formation": formation,
         "lyapunov": (lyap := lyapunov_report(result)),
         "lyapunov_check": lyapunov_check(lyap, float(np.max(np.abs(result.data["V"])))),
-    }
+    }, result)
+
+
+def _with_safety(out: dict, result) -> dict:
+    """``out`` with :func:`~phalanx.safety_metrics.safety_metrics` merged in: its new keys
+    in "formation" (the closest pair is already there), and its per-robot ones (the
+    filter's activity) as "formation"["<metric>_robots"] = {name: value}."""
+    safety = safety_metrics(result)
+    form = out["formation"]
+    form.update({k: v for k, v in safety["formation"].items() if k not in form})
+    for key in SAFETY_ROBOT_METRICS:
+        form[f"{key}_robots"] = {nm: r[key] for nm, r in safety["robots"].items()}
+    if out.get("recorded") == "final":
+        out["unavailable"] += [k for k in GEOMETRY_KEYS
+                               if k in SAFETY_METRICS and k not in out["unavailable"]]
+    return out
 
 
 #: V increases within a segment up to this fraction of the run's largest V are rounding.
@@ -311,10 +337,10 @@ def _final_only(result, band, radius) -> dict:
         formation["shape_error_final"] = float(pairs["shape"][-1])
         finals.add("shape_error_final")
     unavailable = [k for k in ROBOT_METRICS + FORMATION_METRICS if k not in finals]
-    return {"settings": {"settle_band": band, "robot_radius": radius},
-            "recorded": "final", "unavailable": unavailable,
-            "units": dict(UNITS), "robots": robots, "formation": formation,
-            "lyapunov": None}
+    return _with_safety({"settings": {"settle_band": band, "robot_radius": radius},
+                         "recorded": "final", "unavailable": unavailable,
+                         "units": dict(UNITS), "robots": robots, "formation": formation,
+                         "lyapunov": None}, result)
 
 
 def format_metrics(metrics: dict, **options) -> str:

@@ -7,6 +7,7 @@ import textwrap
 
 from .metrics import FORMATION_METRICS, ROBOT_METRICS
 from .results import band_text
+from .safety_metrics import SAFETY_METRICS, SAFETY_ROBOT_METRICS
 
 __all__ = ["format_metrics"]
 
@@ -30,7 +31,24 @@ _LABELS = {
     "edge_length_error_final": "edge length error final",
     "shape_distance_rms": "shape distance RMS", "shape_distance_max": "shape distance max",
     "shape_distance_final": "shape distance final",
+    # safety (phalanx.safety_metrics)
+    "collision_samples": "collisions (samples)", "collision_pairs": "  pairs involved",
+    "collision_first_time": "  first at t", "distance_violation_samples": "below distance",
+    "obstacle_clearance_min": "obstacle clearance min", "obstacle_clearance_time": "  at t",
+    "obstacle_clearance_robot": "  robot", "obstacle_clearance_obstacle": "  obstacle",
+    "inside_obstacle_samples": "in obstacle (samples)",
+    "arena_clearance_min": "arena clearance min", "arena_clearance_time": "  at t",
+    "arena_clearance_robot": "  robot", "outside_arena_samples": "off arena (samples)",
+    "barrier_min": "barrier min", "barrier_min_time": "  at t",
+    "filter_changed_fraction": "filter changed", "filter_change_mean": "  mean |du|",
+    "filter_steps": "filter steps", "infeasible_steps": "  infeasible",
+    "deadlocks": "deadlocks", "deadlock_time": "  total time", "deadlock_longest": "  longest",
 }
+#: Safety rows shown even where their value is None (printed "never").
+_ALWAYS = ("collision_first_time",)
+#: Safety rows shown only where the world has obstacles / an arena.
+_NEEDS = {"inside_obstacle_samples": "obstacle_clearance_min",
+          "outside_arena_samples": "arena_clearance_min"}
 _LYAP_ROWS = (
     ("max_increase", "V max increase", "m^2"),
     ("max_increase_within_segments", "  within segments", "m^2"),
@@ -41,13 +59,13 @@ _LYAP_ROWS = (
 
 def _cell(key, value, na=False, zero=None) -> str:
     if value is None:
-        return "n/a" if na else ("never" if key == "settling_time" else "-")
+        return "n/a" if na else ("never" if key in ("settling_time",) + _ALWAYS else "-")
     if isinstance(value, float) and zero is not None and value <= zero and (
             zero > 0 or value == 0):  # an increase of V within rounding, or none at all
         return "0"
     if isinstance(value, list):
         return "-".join(str(v) for v in value)
-    if isinstance(value, bool):
+    if isinstance(value, bool | str):
         return str(value)
     if isinstance(value, int):
         return str(value)
@@ -93,6 +111,15 @@ def format_metrics(metrics: dict, *, max_robots: int = 4, worst: int = 3) -> str
     for key in (k for k in FORMATION_METRICS if k not in na):
         rows.append([_LABELS[key], units.get(key, ""),
                      _cell(key, metrics["formation"].get(key), key in na)] + [""] * len(names))
+    form = metrics["formation"]
+    for key in SAFETY_METRICS:  # not applicable (no obstacle, no filter ran): no row
+        if key in na or key not in form or (form[key] is None and key not in _ALWAYS):
+            continue
+        if key in _NEEDS and form.get(_NEEDS[key]) is None:
+            continue
+        cells = ([_cell(key, (form.get(f"{key}_robots") or {}).get(nm)) for nm in names]
+                 if key in SAFETY_ROBOT_METRICS else [""] * len(names))
+        rows.append([_LABELS[key], units.get(key, ""), _cell(key, form[key])] + cells)
     if shown:
         for key, label, unit in _LYAP_ROWS:
             z = zero if unit == "m^2" else None  # V increases: none or rounding print as 0

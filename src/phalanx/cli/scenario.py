@@ -92,7 +92,8 @@ def register(sub) -> None:
                        "profiles); one line per failure; exit code 1 when it fails")
     check.add_argument("--arena", metavar="X,Y,W,H",
                        help="with --deploy: the arena rectangle, m (lower-left corner, width, "
-                       "height); default: the robots' profile's (gritsbot: the Robotarium's)")
+                       "height); default: the scenario's [arena], else the robots' "
+                       "profile's (gritsbot: the Robotarium's)")
     check.set_defaults(func=cmd_check)
 
 

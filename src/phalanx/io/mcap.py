@@ -336,7 +336,7 @@ def write_mcap(result, path, *, frame_id: str = "world", start_ns: int = 0,
         has_lead = any(f == "virtual_leader" for f, _ in frames)
         pairs = links(result.scenario, result.names, has_lead)
         lead_pose = frames[-1][1] if has_lead else None
-        obstacles = tuple(getattr(result.scenario, "obstacles", None) or ())
+        obstacles = () if result.scenario is None else tuple(result.scenario.obstacles)
         streams.append(("/markers", "visualization_msgs/msg/MarkerArray", marker_arrays(
             frame_id, stamp, [frames[2 * i][1] for i in range(n)],
             [frames[2 * i + 1][1] for i in range(n)], lead_pose, pairs, obstacles,

@@ -32,6 +32,7 @@ from .schema import (
     ScenarioError,
     SimulationConfig,
 )
+from .world import RADIUS_KEY, body_radius, build_world, profile_view
 
 __all__ = ["load_scenario", "parse_scenario", "builtin_names", "builtin_path", "locate",
            "template_text", "is_builtin_name"]
@@ -40,7 +41,8 @@ __all__ = ["load_scenario", "parse_scenario", "builtin_names", "builtin_path", "
 TOP_KEYS = {"name": "string", "description": "string", "simulation": "table",
             "controller": "table", "limits": "table", "leader": "table",
             "robots": "array of tables", "metrics": "table", "formation": "table",
-            "model": "table", "faults": "table", "events": "array of tables"}
+            "model": "table", "faults": "table", "events": "array of tables",
+            "obstacles": "array of tables", "arena": "table", "safety": "table"}
 SIMULATION_KEYS = {"t_end": "number > 0 (s)", "dt": "number > 0 (s)",
                    "record_dt": "number > 0 (s)", "mode": "'zoh' or 'continuous'",
                    "plant_dt": "number > 0 (s), dividing dt"}
@@ -61,7 +63,7 @@ ROBOT_KEYS = {"name": "string", "offset": "[l_x, l_y] (m)",
               "reference": "'virtual-leader' or 'actual-leader'",
               "leader": "robot name, for reference = 'actual-leader'",
               "profile": "robot profile name (see `phalanx scenarios --profiles`)",
-              **PROFILE_KEYS}
+              **PROFILE_KEYS, **RADIUS_KEY}
 
 
 def builtin_names() -> list[str]:
@@ -182,16 +184,22 @@ def _build(data: dict, stem: str, file: str) -> Scenario:
 
     leader = _build_leader(data["leader"])
     model, faults, events = _build_realism(data)
+    world = build_world(data, _check_keys)
 
     rule, changes, feedforward, keep = {}, [], True, set()
     if has_formation:
         form = data["formation"]
-        _check_keys(form, FORMATION_KEYS | {"profile": ROBOT_KEYS["profile"]}, "formation")
+        _check_keys(form, FORMATION_KEYS | {"profile": ROBOT_KEYS["profile"]} | RADIUS_KEY,
+                    "formation")
         robots, rule = _within("formation", build_formation,
-                               {k: v for k, v in form.items() if k != "profile"})
+                               {k: v for k, v in form.items() if k not in ("profile", "radius")})
         fprofile = form.get("profile")
+        if "radius" in form:
+            radius = _within("formation", body_radius, "radius", form["radius"])
+            robots = [replace(r, radius=radius) for r in robots]
         if fprofile is not None:
-            prof = _within("formation", _robot_profile, {"profile": fprofile}, None)
+            prof = _within("formation", _robot_profile,
+                           profile_view({"profile": fprofile, **form}, None), None)
             robots = [replace(r, profile=prof, limits=_profile_limits(prof, limits))
                       for r in robots]
         feedforward = form.get("feedforward", True)
@@ -211,12 +219,16 @@ def _build(data: dict, stem: str, file: str) -> Scenario:
     else:
         robots = _explicit_robots(data["robots"], controller, limits, faults)
 
-    if robots and "robot_radius" not in met and all(r.profile is not None for r in robots):
-        metrics = replace(metrics, robot_radius=max(r.profile.radius for r in robots))
+    if robots and "robot_radius" not in met and all(
+            r.profile is not None or r.radius is not None for r in robots):
+        given = max(r.body_radius for r in robots)  # profiles' or explicit radii
+        if given > 0:
+            metrics = replace(metrics, robot_radius=given)
     scenario = Scenario(simulation=simulation, leader=leader, robots=tuple(robots),
                         controller=controller, limits=limits, metrics=metrics, name=name,
                         description=description, source=file, changes=tuple(changes),
-                        feedforward=feedforward, model=model, faults=faults, events=events)
+                        feedforward=feedforward, model=model, faults=faults, events=events,
+                        **world)
     return place_starts(scenario, rule, keep)
 
 
@@ -326,7 +338,9 @@ def _explicit_robots(robots_data, controller, limits, faults=None) -> list:
                   if k not in ("gains", "limits", "faults", "profile", *PROFILE_KEYS)}
         kwargs.setdefault("name", f"r{i}")
         kwargs["start"] = _start(kwargs.get("start"))
-        prof = _within(f"robots[{i}]", _robot_profile, rob, None)
+        if "radius" in rob:
+            kwargs["radius"] = _within(f"robots[{i}]", body_radius, "radius", rob["radius"])
+        prof = _within(f"robots[{i}]", _robot_profile, profile_view(rob, None), None)
         base = _profile_limits(prof, limits)
         kwargs.update(_within(f"robots[{i}]", _robot_overrides, rob, controller, base,
                               faults))
@@ -359,10 +373,16 @@ def _refine_robots(generated: list, robots_data, controller, limits, faults=None
                                 f"robots[{i}].name")
         j = index[name]
         prof, base = out[j].profile, limits if out[j].profile is None else out[j].limits
-        if "profile" in rob or any(k in rob for k in PROFILE_KEYS):
-            prof = _within(f"robots[{i}]", _robot_profile, rob, fprofile)
+        radius = None
+        if "radius" in rob:
+            radius = _within(f"robots[{i}]", body_radius, "radius", rob["radius"])
+        view = profile_view(rob, fprofile)
+        if view:
+            prof = _within(f"robots[{i}]", _robot_profile, view, fprofile)
             base = _profile_limits(prof, limits)
         changes = _within(f"robots[{i}]", _robot_overrides, rob, controller, base, faults)
+        if radius is not None:
+            changes["radius"] = radius
         if prof is not None:
             changes["profile"] = prof
             changes.setdefault("limits", base)

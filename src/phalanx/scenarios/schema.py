@@ -11,6 +11,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..safety.world import Arena, Circle, Polygon, SafetyParams, World
 from .runsize import record_rows, recording_bytes, steps_problem, too_long
 from .settings import MODES, Gains, Limits, MetricsConfig, SimulationConfig
 from .values import ScenarioError, number, vector
@@ -26,7 +27,6 @@ __all__ = [
     "Scenario",
     "MODES",
 ]
-
 
 
 @dataclass(frozen=True)
@@ -76,7 +76,8 @@ class RobotSpec:
     ``reference``: "virtual-leader" (the paper's scheme: track the offset of the virtual
     leader) or "actual-leader" (the classic scheme: the offset is taken from the measured
     pose and velocities of the robot named ``leader``).  ``profile``: a robot profile
-    (:mod:`phalanx.profiles`) or its name."""
+    (:mod:`phalanx.profiles`) or its name.  ``radius``: the robot's body radius, m (>= 0;
+    None: the profile's, else 0.0, a point), see :attr:`body_radius`."""
 
     name: str
     offset: tuple = (0.0, 0.0)
@@ -88,6 +89,14 @@ class RobotSpec:
     leader: str | None = None
     #: The robot's :class:`~phalanx.profiles.Profile` (size, wheels, limits), if given.
     profile: object = None
+    radius: float | None = None
+
+    @property
+    def body_radius(self) -> float:
+        """The robot's body radius, m: ``radius``, else the profile's, else 0.0 (a point)."""
+        if self.radius is not None:
+            return self.radius
+        return 0.0 if self.profile is None else float(self.profile.radius)
 
     def __post_init__(self):
         if self.profile is not None:
@@ -103,6 +112,10 @@ class RobotSpec:
             raise ScenarioError(f"must not contain commas, quotes or newlines: {self.name!r}",
                                 "name")
         object.__setattr__(self, "offset", vector("offset", self.offset, 2, "l_x, l_y"))
+        if self.radius is not None:
+            from .world import body_radius
+
+            object.__setattr__(self, "radius", body_radius("radius", self.radius))
         if self.start is not None:
             object.__setattr__(self, "start", vector("start", self.start, 3, "x, y, theta"))
         from ..laws.gains import LawGains
@@ -132,7 +145,11 @@ class Scenario:
     ``changes`` are formation changes (:class:`~phalanx.offsets.FormationChange`), and
     ``feedforward`` says whether their offset rates enter eqs. (5)-(7).  From Python,
     ``offsets`` may replace the robots' offsets by a model with ``evaluate(t)`` (see
-    :mod:`phalanx.offsets`) or a callable ``t -> (l_x, l_y)``.
+    :mod:`phalanx.offsets`) or a callable ``t -> (l_x, l_y)``.  ``safety`` (the
+    :class:`~phalanx.safety.SafetyParams` of ``[safety]``; method "none" by default: no
+    filter), ``obstacles`` (:class:`~phalanx.safety.Circle` and
+    :class:`~phalanx.safety.Polygon`) and ``arena`` (:class:`~phalanx.safety.Arena` or None)
+    are the world of the safety filter, see :meth:`world`.
     """
 
     simulation: SimulationConfig
@@ -149,6 +166,9 @@ class Scenario:
     model: object = None
     faults: object = None
     events: tuple = ()
+    safety: SafetyParams = field(default_factory=SafetyParams)
+    obstacles: tuple = ()
+    arena: Arena | None = None
     offsets_model: object = field(default=None, compare=False)
     #: The TOML text the scenario was read from, if any (saved into run folders).
     text: str | None = field(default=None, repr=False, compare=False)
@@ -170,6 +190,7 @@ class Scenario:
                                 "leader")
         object.__setattr__(self, "changes", tuple(self.changes))
         object.__setattr__(self, "events", tuple(self.events))
+        self._check_world()
         for i, ev in enumerate(self.events):
             if ev.robot not in seen:
                 raise ScenarioError(f"no robot named {ev.robot!r}; robots: "
@@ -193,6 +214,27 @@ class Scenario:
         sim = self.simulation
         return recording_bytes(record_rows(sim.steps, sim.record_every, record),
                                        self.n_robots)
+
+    def _check_world(self):
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        checks = (("safety", self.safety, SafetyParams),
+                  ("arena", self.arena, (Arena, type(None))),
+                  *((f"obstacles[{i}]", ob, (Circle, Polygon))
+                    for i, ob in enumerate(self.obstacles)))
+        for key, value, kind in checks:
+            if not isinstance(value, kind):
+                raise ScenarioError(f"expected a {getattr(kind, '__name__', 'Arena')}, got "
+                                    f"{value!r}", key)
+
+    def world(self) -> World:
+        """The safety filter's :class:`~phalanx.safety.World`: each robot's body radius
+        ((N,), m, :attr:`RobotSpec.body_radius`), the circles and polygons of ``obstacles``
+        and the ``arena``."""
+        radius = np.array([r.body_radius for r in self.robots], dtype=float)
+        return World(radius=radius,
+                     circles=tuple(o for o in self.obstacles if isinstance(o, Circle)),
+                     polygons=tuple(o for o in self.obstacles if isinstance(o, Polygon)),
+                     arena=self.arena)
 
     @staticmethod
     def _check_leaders(robots, index):
