@@ -90,3 +90,60 @@ def test_unsupported_modes_are_refused():
     s = parse_scenario(SWAP.format(safety='[safety]\nmethod = "cbf"\n'), file="swap.toml")
     with pytest.raises(ValueError, match="zoh"):
         phalanx.simulate(s, mode="continuous")
+
+
+PILLAR = """
+name = "pillar"
+[simulation]
+t_end = 14.0
+dt = 0.01
+[controller]
+k_x = 1.0
+k_y = 20.0
+k_theta = 0.5
+[limits]
+v_max = 0.5
+omega_max = 4.0
+[leader]
+start = [0.0, 0.0, 0.0]
+segments = [{ duration = 14.0, v = 0.15, omega = 0.0 }]
+[formation]
+shape = "column"
+count = 3
+spacing = 0.4
+radius = 0.05
+[[obstacles]]
+shape = "circle"
+center = [1.5, 0.02]
+radius = 0.15
+[[obstacles]]
+shape = "polygon"
+points = [[2.2, 0.25], [2.6, 0.25], [2.4, 0.5]]
+[arena]
+x = [-1.5, 3.5]
+y = [-0.8, 0.8]
+[safety]
+method = "cbf"
+lookahead = 0.03
+margin = 0.01
+"""
+
+
+def test_a_column_passes_a_pillar_with_clearance_and_the_figure_shows_the_world():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.patches import Circle, Polygon, Rectangle
+
+    from phalanx.plots import figure_paths
+
+    r = phalanx.simulate(parse_scenario(PILLAR, file="pillar.toml"))
+    # each robot's centre stays clear of the pillar by its radius and the margin (the CBF
+    # keeps the point ahead at r + radius + margin + l; up to the zoh discretisation)
+    d = np.hypot(r["x"] - 1.5, r["y"] - 0.02)
+    assert d.min() >= 0.15 + 0.05 + 0.01 - 1e-3
+    assert np.all(np.abs(r["y"]) <= 0.8 - 0.05) and np.all(r["x"] >= -1.5 + 0.05)
+    ax = figure_paths(r).axes[0]
+    kinds = [type(p) for p in ax.patches]
+    assert kinds.count(Polygon) == 1 and kinds.count(Rectangle) == 1
+    assert kinds.count(Circle) == 1 + 3  # the pillar and the three bodies

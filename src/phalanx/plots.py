@@ -98,6 +98,37 @@ def _formation(ax, result, colors) -> None:
                marker="s", edgecolors="0.2" if n <= 50 else "none", linewidths=0.3, zorder=3)
 
 
+def _world(ax, result, colors) -> None:
+    """The scenario's obstacles (grey), its arena (dashed) and the robots' bodies at the end
+    (circles of their radius), where the scenario has them (docs/safety.md)."""
+    from matplotlib.patches import Circle as CirclePatch
+    from matplotlib.patches import Polygon as PolygonPatch
+    from matplotlib.patches import Rectangle
+
+    scenario = result.scenario
+    if scenario is None:
+        return
+    for obs in getattr(scenario, "obstacles", ()):
+        if hasattr(obs, "center"):
+            ax.add_patch(CirclePatch(obs.center, obs.radius, facecolor="0.75",
+                                     edgecolor="0.35", zorder=1))
+        else:
+            ax.add_patch(PolygonPatch(obs.array, closed=True, facecolor="0.75",
+                                      edgecolor="0.35", zorder=1))
+    arena = getattr(scenario, "arena", None)
+    if arena is not None:
+        (x0, x1), (y0, y1) = arena.x, arena.y
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, edgecolor="0.3",
+                               linestyle="--", linewidth=1.0, zorder=1))
+    radius = scenario.world().radius if hasattr(scenario, "world") else None
+    if radius is not None and np.any(radius > 0) and len(result.t):
+        for i in np.flatnonzero(radius > 0)[:200]:
+            ax.add_patch(CirclePatch((result["x"][-1, i], result["y"][-1, i]), radius[i],
+                                     fill=False, edgecolor=colors[i], linewidth=0.8))
+    if getattr(scenario, "obstacles", ()) or arena is not None:
+        ax.autoscale_view()
+
+
 def figure_paths(result, title: str | None = None):
     """Fig. 2: paths of the virtual leader and virtual robots (dashed) and of the robots,
     and the formation (virtual robots, outlined) at a few instants.  Past
@@ -134,6 +165,7 @@ def figure_paths(result, title: str | None = None):
             ax.plot(result["x"][0, i], result["y"][0, i], "o", color=c, markersize=4)
     if n >= 2 and len(result.t) > 1:
         _formation(ax, result, colors)
+    _world(ax, result, colors)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_aspect("equal", adjustable="datalim")
