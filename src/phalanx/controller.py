@@ -291,8 +291,10 @@ class FormationController:
             w_max = np.where(active, np.broadcast_to(self.params.omega_max, (self.n,)), 0.0)
             if seen.any():
                 vf, wf = np.zeros(self.n), np.zeros(self.n)
+                dist = np.hypot(errs.e_x, errs.e_y)
                 vf[seen], wf[seen] = self.params.safety.filter_subset(
-                    seen, meas[0], meas[1], meas[2], applied[0], applied[1], v_max, w_max, t)
+                    seen, meas[0], meas[1], meas[2], applied[0], applied[1], v_max, w_max, t,
+                    dist)
                 applied = np.stack([vf, wf])
         self._v, self._omega = applied[0].copy(), applied[1].copy()
         self._error = TrackingError(*(np.where(active, e, np.nan) for e in errs))

@@ -84,21 +84,22 @@ class LoopFilter:
                     ep[2] = self._t
         return out.v, out.omega
 
-    def filter_subset(self, mask, x, y, theta, v, omega, v_max, omega_max, t=None):
+    def filter_subset(self, mask, x, y, theta, v, omega, v_max, omega_max, t=None,
+                      error=None):
         """Filter the robots where ``mask`` (the others are not in the world this step:
         e.g. never seen by a real-time controller); returns their (v, omega)."""
         if np.all(mask):
-            return self(x, y, theta, v, omega, v_max, omega_max, t)
+            return self(x, y, theta, v, omega, v_max, omega_max, t, error)
         full = self.filter.world
         from dataclasses import replace
 
         self.filter.world = replace(full, radius=np.broadcast_to(full.radius, mask.shape)[mask])
         try:
-            out = self.filter(*(np.asarray(a)[mask] for a in (x, y, theta, v, omega, v_max,
-                                                               omega_max)), t=t)
+            return self(*(np.asarray(a)[mask] for a in (x, y, theta, v, omega, v_max,
+                                                         omega_max)), t,
+                        None if error is None else np.asarray(error)[mask])
         finally:
             self.filter.world = full
-        return out.v, out.omega
 
     def summary(self) -> dict:
         """The filter's counters over the run (see :class:`~phalanx.safety.SafetyFilter`)."""

@@ -160,8 +160,9 @@ def run_plant(scenario, p, t, rec, pose, t_end, recorder, bar, max_chunk=None):
             # The safety filter on the commands sent this period, from the measured poses
             # (followers of actual leaders took their leader's command before the filter).
             fresh = cmd_time == tk
+            e = tracking_error(meas[0], meas[1], meas[2], vr.x, vr.y, vr.theta)
             vf, wf = p.safety(meas[0], meas[1], meas[2], cmd[0], cmd[1], p.v_max, p.omega_max,
-                              tk)
+                              tk, np.hypot(e.e_x, e.e_y))
             cmd = np.where(fresh, np.stack([vf, wf]), cmd)
             applied = np.where(tk - cmd_time > faults.timeout, 0.0, cmd)
         if rec[k]:
