@@ -86,10 +86,15 @@ def test_controller_filters_like_the_simulator():
     assert worst < 1e-6  # the same filter on the same poses (OSQP to its tolerance)
 
 
-def test_unsupported_modes_are_refused():
-    s = parse_scenario(SWAP.format(safety='[safety]\nmethod = "cbf"\n'), file="swap.toml")
-    with pytest.raises(ValueError, match="zoh"):
-        phalanx.simulate(s, mode="continuous")
+def test_continuous_mode_with_the_filter_keeps_the_distance():
+    s = parse_scenario(SWAP.format(safety='[safety]\nmethod = "cbf"\nlookahead = 0.03\n'),
+                       file="swap.toml")
+    r = phalanx.simulate(s, mode="continuous")
+    assert r.mode == "continuous" and r.safety["changed_steps"].sum() > 0
+    # the sampled filter: the CBF condition holds at the control instants, and between them h
+    # dips by O(dt) at most (tests/test_safety_engines.py derives the worst-case bound, 7 mm
+    # on this swap); like zoh mode, this run keeps well within 1 mm of it
+    assert _distance(r).min() >= 0.2 - 1e-3
 
 
 PILLAR = """
@@ -147,3 +152,9 @@ def test_a_column_passes_a_pillar_with_clearance_and_the_figure_shows_the_world(
     kinds = [type(p) for p in ax.patches]
     assert kinds.count(Polygon) == 1 and kinds.count(Rectangle) == 1
     assert kinds.count(Circle) == 1 + 3  # the pillar and the three bodies
+
+
+def test_batches_refuse_the_filter():
+    s = parse_scenario(SWAP.format(safety='[safety]\nmethod = "cbf"\n'), file="swap.toml")
+    with pytest.raises(ValueError, match="not a batch"):
+        phalanx.simulate_batch(s, gains={"k_theta": np.array([1.0, 2.0])})

@@ -10,7 +10,8 @@ point-ahead law; l-psi tracks the leader's measured pose and runs only in the re
 loop).  The formulas are those of the
 numpy functions, in the same order, so the two engines agree to rounding (tested to 1e-12;
 they differ only where libm's atan2 and numpy's arctan2 round differently, by about 1e-14).
-Compiled on first use and cached on disk.
+Compiled on first use and cached on disk.  With a safety filter (``p.safety``), which couples
+the robots at every step, the chunk runs step by step instead (:func:`_filtered_chunk`).
 """
 
 from __future__ import annotations
@@ -179,6 +180,35 @@ def _parallel(lead, trig, off, varying, dts, recrow, rrow, rtab, kx, ky, kth, li
                    vmax, wmax, sat, x, y, th, phi, out)
 
 
+def _filtered_chunk(kernel, p, t, k0, lead, trig, off, varying, rrow, rtab, gains, x, y, th,
+                    phi, recrow, out):
+    """One chunk with the safety filter (``p.safety``), step-synchronously: the filter couples
+    the robots at every step, so per step the kernel computes the commands after the law and
+    (3) (and the virtual robots, errors and heading offsets) with no step (dt = 0), the filter
+    changes them in numpy, and the poses take the exact step of eq. (1) with the filtered
+    commands by :func:`phalanx.kinematics.unicycle_step`: the very calls, in the same order,
+    of the numpy engine.  Returns the new flat poses; ``out`` gets the records."""
+    from ..kinematics import unicycle_step
+
+    shape = p.shape
+    one = np.empty((out.shape[0], 1, x.shape[0]))
+    row0, zero = np.zeros(1, dtype=np.int64), np.zeros(1)
+    for j in range(lead.shape[1]):
+        k = k0 + j
+        kernel(lead[:, j:j + 1], trig[:, j:j + 1], off[:, j:j + 1] if varying else off,
+               varying, zero, row0, rrow[j:j + 1], rtab, *gains, x, y, th, phi, one)
+        v, w = p.safety(x.reshape(shape), y.reshape(shape), th.reshape(shape),
+                        one[6, 0].reshape(shape), one[7, 0].reshape(shape), p.v_max,
+                        p.omega_max, t[k], np.hypot(one[10, 0], one[11, 0]).reshape(shape))
+        one[6, 0], one[7, 0] = np.ravel(v), np.ravel(w)
+        if recrow[j] >= 0:
+            out[:, recrow[j]] = one[:, 0]
+        if k + 1 < len(t):
+            x, y, th = (np.ascontiguousarray(a, dtype=float).reshape(-1) for a in
+                        unicycle_step(x, y, th, one[6, 0], one[7, 0], t[k + 1] - t[k]))
+    return x, y, th
+
+
 def _flat(a, shape):
     return np.ascontiguousarray(np.broadcast_to(a, shape), dtype=float).reshape(-1)
 
@@ -231,8 +261,13 @@ def run_zoh(reference, p, t, rec, pose, t_end, recorder, bar, max_chunk=None):
             rrow = np.full(len(tc), -1, dtype=np.int64)
             rrow[rows] = np.arange(len(rows))
             rtab = np.ascontiguousarray(flat[rows])
-        kernel(lead, trig, off, varying, dt_all[k0:k0 + chunk], recrow, rrow, rtab, kx, ky,
-               kth, lidx, lg, vmax, wmax, sat, x, y, th, phi, out)
+        gains = (kx, ky, kth, lidx, lg, vmax, wmax, sat)
+        if p.safety is not None:
+            x, y, th = _filtered_chunk(kernel, p, t, k0, lead, trig, off, varying, rrow, rtab,
+                                       gains, x, y, th, phi, recrow, out)
+        else:
+            kernel(lead, trig, off, varying, dt_all[k0:k0 + chunk], recrow, rrow, rtab, kx, ky,
+                   kth, lidx, lg, vmax, wmax, sat, x, y, th, phi, out)
         if out.shape[1]:
             recorder.append({f: out[j].reshape((-1,) + shape) for j, f in enumerate(FIELDS)})
         bar.update(len(tc))

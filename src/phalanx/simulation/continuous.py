@@ -27,8 +27,11 @@ from ..kinematics import unicycle_rhs
 
 __all__ = ["run_continuous"]
 
-def run_continuous(reference, p, t_rec, pose, t_end, recorder, bar):
-    """Solve the closed loop from 0 to t_end, recording at t_rec; returns the final pose."""
+def run_continuous(reference, p, t_rec, pose, t_end, recorder, bar, control=None):
+    """Solve the closed loop from 0 to t_end, recording at t_rec; returns the final pose.
+
+    With a safety filter (``p.safety``) the filter is sampled at the control instants
+    ``control`` (the zoh grid k dt, which holds t_rec): see :class:`_Sampled`."""
     from scipy.integrate import solve_ivp  # imported here: it costs ~0.5 s of start-up
 
     shape = p.shape
@@ -44,6 +47,9 @@ def run_continuous(reference, p, t_rec, pose, t_end, recorder, bar):
                 s[..., size:2 * size].reshape(s.shape[:-1] + shape),
                 s[..., 2 * size:].reshape(s.shape[:-1] + shape))
 
+    sampled = None
+    if p.safety is not None and control is None:
+        raise ValueError("run_continuous: the safety filter needs the control instants")
     for i, (a, b) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
         if i == 0:
             reset0 = True
@@ -69,6 +75,14 @@ def run_continuous(reference, p, t_rec, pose, t_end, recorder, bar):
 
         last = b >= t_end
         sel = (t_rec >= a) & ((t_rec < b) | (last & (t_rec <= b)))
+        if p.safety is not None:
+            if sampled is None:
+                sampled = _Sampled(reference, p, t_end, rtol, atol, split, shape)
+            ctl = control[(control >= a) & ((control < b) | (last & (control <= b)))]
+            state = sampled.piece(a, b, state, ctl, t_rec[sel], carried, recorder)
+            phi = track[-1]
+            bar.update(int(sel.sum()))
+            continue
         sol = solve_ivp(rhs, (a, b), state, method="DOP853", t_eval=np.union1d(t_rec[sel], [b]),
                         rtol=rtol, atol=atol, max_step=MAX_STEP)
         if not sol.success:
@@ -87,3 +101,81 @@ def run_continuous(reference, p, t_rec, pose, t_end, recorder, bar):
         phi = track[-1]
         bar.update(int(sel.sum()))
     return split(state), phi
+
+
+class _Sampled:
+    """The safety filter in continuous mode, as a sampled filter.
+
+    At each control instant t_k = k dt the filter runs on the state at t_k: from the nominal
+    command u_nom(t_k) (the law and (3)) it gives u_f, and its correction du_k = u_f -
+    u_nom(t_k) is held over [t_k, t_k+1) while the ODE solves the rest of the loop
+    continuously, u(t) = clip(u_nom(t) + du_k) (clipped to the limits; where du_k = 0 the
+    loop is the unfiltered one exactly).  The solver (DOP853, stepped here as solve_ivp
+    steps it) is restarted at t_k only where du_k differs from du_k-1: the right-hand side
+    changes there.  The recorded v, omega at t_k are the filtered u_f."""
+
+    def __init__(self, reference, p, t_end, rtol, atol, split, shape):
+        self.reference, self.p, self.t_end = reference, p, t_end
+        self.rtol, self.atol, self.split, self.shape = rtol, atol, split, shape
+        self.du = None  # the held correction (dv, domega), or None while it is zero
+
+    def _rhs(self, b, carried):
+        p, shape = self.p, self.shape
+
+        def rhs(tt, s):
+            lead = self.reference.evaluate(tt, side="left" if tt >= b else "right")
+            x, y, th = self.split(s)
+            vr = p.virtual(lead, tt, carried(tt), reset=False)
+            _, v, w = closed_loop(x, y, th, vr, p)
+            if self.du is not None:
+                v = np.clip(v + self.du[0], -np.asarray(p.v_max), p.v_max)
+                w = np.clip(w + self.du[1], -np.asarray(p.omega_max), p.omega_max)
+            return np.concatenate([np.broadcast_to(c, shape).ravel()
+                                   for c in unicycle_rhs(th, v, w)])
+        return rhs
+
+    def _solver(self, rhs, t0, y0, b):
+        from scipy.integrate import DOP853
+
+        return DOP853(rhs, t0, y0, b, rtol=self.rtol, atol=self.atol, max_step=MAX_STEP)
+
+    @staticmethod
+    def _advance(solver, tk):
+        """Step ``solver`` until it passes tk; its state at tk (dense output)."""
+        while solver.t < tk:
+            if solver.step() is not None or solver.status == "failed":
+                raise RuntimeError(f"ODE solver failed before {tk} s")
+        return solver.y.copy() if solver.t == tk else solver.dense_output()(tk)
+
+    def piece(self, a, b, state, ctl, t_rec, carried, recorder):
+        """Solve [a, b] from ``state`` with the filter at the instants ``ctl``; records at
+        ``t_rec`` (a subset of ctl); returns the state at b."""
+        p = self.p
+        rhs = self._rhs(b, carried)
+        solver = self._solver(rhs, a, state, b) if b > a else None
+        s, t_s = state, a
+        for tk in ctl:
+            if tk > t_s:
+                s, t_s = self._advance(solver, tk), tk
+            x, y, th = self.split(s)
+            tt = np.array([tk])
+            vr = p.virtual(leader_at(self.reference, tt, self.t_end), tk, carried(tk),
+                           reset=False)
+            err, v, w = closed_loop(x, y, th, vr, p)
+            vf, wf = p.safety(x, y, th, v, w, p.v_max, p.omega_max, tk,
+                              np.hypot(err.e_x, err.e_y))
+            if np.any(t_rec == tk):
+                one = fields_of(x, y, th, vr, err, vf, wf, p.k_y)
+                recorder.append({f: np.broadcast_to(val, self.shape)[None]
+                                 for f, val in one.items()})
+            du = None if (vf is v and wf is w) or (np.array_equal(vf, v) and
+                                                   np.array_equal(wf, w)) else (vf - v, wf - w)
+            same = (du is None and self.du is None) or (
+                du is not None and self.du is not None and np.array_equal(du[0], self.du[0])
+                and np.array_equal(du[1], self.du[1]))
+            self.du = du
+            if not same and tk < b:  # the right-hand side changes at tk: restart there
+                solver = self._solver(rhs, tk, s, b)
+        if solver is None:
+            return state
+        return self._advance(solver, b) if solver.t < b else solver.y.copy()

@@ -76,16 +76,8 @@ def _run(scenario, params: LoopParams, pose, *, mode, engine, record, record_dir
     if realistic and engine == "numba":
         raise ValueError("engine: the numba engine runs the ideal loop; models, faults, events "
                          "and actual-leader robots run on the numpy engine")
-    if params.safety is not None:
-        if mode == "continuous":
-            raise ValueError("mode: the safety filter ([safety] method = \"cbf\") runs in "
-                             "mode 'zoh' so far")
-        if engine == "numba":
-            raise ValueError("engine: the safety filter ([safety] method = \"cbf\") runs on "
-                             "the numpy engine so far")
-        if len(params.shape) != 1:
-            raise ValueError("the safety filter runs one scenario at a time, not a batch")
-        engine = "numpy"
+    if params.safety is not None and len(params.shape) != 1:
+        raise ValueError("the safety filter runs one scenario at a time, not a batch")
     engine = "numpy" if realistic else _choose_engine(engine, mode,
                                                       len(t) * int(np.prod(params.shape)))
     rec = record_mask(len(t), sim.record_every, record)
@@ -104,7 +96,7 @@ def _run(scenario, params: LoopParams, pose, *, mode, engine, record, record_dir
             from .continuous import run_continuous
 
             final, _ = run_continuous(reference, params, t[rec], pose, sim.t_end, recorder,
-                                      bar)
+                                      bar, control=t)
         elif engine == "numba":
             from ..engines.numba import run_zoh
 
@@ -213,6 +205,9 @@ def simulate_batch(scenario, *, starts=None, gains=None, limits=None, offsets=No
                          f"arrays must agree on it (got {sorted(sizes)})")
     (b,) = sizes
     base = LoopParams.from_scenario(scenario)
+    if base.safety is not None:
+        raise ValueError("safety: the safety filter ([safety] method = \"cbf\") runs one "
+                         "scenario at a time (phalanx.simulate), not a batch")
     if gains and any(spec.keys != ("k_x", "k_y", "k_theta") for spec, _, _ in base.law_groups):
         raise ValueError("gains: k_x, k_y, k_theta vary the paper's and Kanayama's laws; this "
                          f"scenario runs {scenario.law!r}")
