@@ -1,7 +1,8 @@
-"""Experiment commands: ``experiment robustness``.
+"""Experiment commands: ``experiment robustness``, ``experiment safety``.
 
     phalanx experiment robustness                  # writes out/robustness
     phalanx experiment robustness --out DIR --quick
+    phalanx experiment safety --out DIR [--quick]  # writes out/safety by default
 """
 
 from __future__ import annotations
@@ -13,7 +14,8 @@ ORDER = 60
 
 def register(sub) -> None:
     exp = sub.add_parser(
-        "experiment", help="reproducible experiments (robustness: virtual vs. actual leader)",
+        "experiment", help="reproducible experiments (robustness: virtual vs. actual "
+        "leader; safety: the CBF filter)",
         description="Reproducible experiments built into phalanx.")
     kinds = exp.add_subparsers(dest="experiment", required=True, metavar="EXPERIMENT")
     rob = kinds.add_parser(
@@ -36,6 +38,24 @@ def register(sub) -> None:
                      help="no progress bar (it is shown only on a terminal anyway)")
     rob.add_argument("--quiet", action="store_true", help="print nothing on success")
     rob.set_defaults(func=cmd_robustness)
+    saf = kinds.add_parser(
+        "safety", help="the CBF safety filter: five cases without and with it (minutes; "
+        "--quick: 100 robots in the grid)",
+        description="Runs five cases without and with the CBF safety filter (docs/safety.md): "
+        "the paper's scenario with MiroSot-sized robots, a line of 5 turning into a column, a "
+        "column through obstacles, 12 robots swapping across a ring, and 1000 robots in a "
+        "grid crossing an obstacle field (--quick: 100).  Writes DIR/safety.md, "
+        "DIR/safety.csv, a paths figure per run and the scenario files (DIR/scenarios), "
+        "atomically; the terminal gets a short table.")
+    saf.add_argument("--out", metavar="DIR", help="output folder (default: out/safety); "
+                     "replaced only when the experiment succeeds, and only if it is empty or "
+                     "was written by phalanx (it holds a .phalanx-output file)")
+    saf.add_argument("--quick", action="store_true",
+                     help="100 robots in the grid and small figures (not the real numbers)")
+    saf.add_argument("--no-progress", action="store_true",
+                     help="no progress bar (it is shown only on a terminal anyway)")
+    saf.add_argument("--quiet", action="store_true", help="print nothing on success")
+    saf.set_defaults(func=cmd_safety)
 
 
 def cmd_robustness(args) -> int:
@@ -54,6 +74,27 @@ def cmd_robustness(args) -> int:
     if not args.quiet:
         print(format_brief(rows))
         print("the full tables: robustness.md and robustness.csv; a figure per case")
+        print(f"wrote {out}")
+    return 0
+
+
+def cmd_safety(args) -> int:
+    from ..atomic import check_replaceable
+    from ..experiment.safety import estimate_safety_seconds, run_safety_experiment, safety_brief
+    from ..experiment.safety_cases import FILTERS, SAFETY_CASES
+
+    out = Path(args.out) if args.out else Path("out") / "safety"
+    check_replaceable(out)  # refuse before estimating and running
+    if not args.quiet:
+        seconds = estimate_safety_seconds(args.quick)
+        print(f"safety: {len(SAFETY_CASES) * len(FILTERS)} runs and figures, about "
+              f"{_duration(seconds)} here" + ("" if args.quick else " (--quick: less)"),
+              flush=True)
+    out, rows = run_safety_experiment(out, quick=args.quick,
+                                      progress=False if args.no_progress else None)
+    if not args.quiet:
+        print(safety_brief(rows))
+        print("the full table: safety.md and safety.csv; a paths figure per run")
         print(f"wrote {out}")
     return 0
 
