@@ -130,6 +130,42 @@ def _light(color, alpha: float):
     return tuple(1.0 - alpha * (1.0 - c) for c in color[:3]) + (1.0,)
 
 
+def _world(ax, scenario, lim):
+    """Draw the scenario's obstacles (grey) and arena (dashed) on ``ax`` and widen the
+    limits ``lim`` [x0, x1, y0, y1] (m) to show them; return the robots' bodies (circles of
+    their radius, m, an EllipseCollection moved per frame), or None where all are points."""
+    from matplotlib.collections import EllipseCollection
+    from matplotlib.patches import Circle, Polygon, Rectangle
+
+    if scenario is None:
+        return None
+    pts = []
+    for obs in getattr(scenario, "obstacles", ()) or ():
+        if hasattr(obs, "center"):
+            ax.add_patch(Circle(obs.center, obs.radius, facecolor="0.75", edgecolor="0.35"))
+            pts += [np.asarray(obs.center) - obs.radius, np.asarray(obs.center) + obs.radius]
+        else:
+            ax.add_patch(Polygon(obs.array, closed=True, facecolor="0.75", edgecolor="0.35"))
+            pts += list(obs.array)
+    arena = getattr(scenario, "arena", None)
+    if arena is not None:
+        (x0, x1), (y0, y1) = arena.x, arena.y
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, edgecolor="0.3",
+                               linestyle="--", linewidth=1.0))
+        pts += [(x0, y0), (x1, y1)]
+    if pts:
+        pts = np.asarray(pts, dtype=float)
+        pad = 0.03 * max(float(np.ptp(pts[:, 0])), float(np.ptp(pts[:, 1])), 1e-3)
+        lim[0], lim[2] = min(lim[0], pts[:, 0].min() - pad), min(lim[2], pts[:, 1].min() - pad)
+        lim[1], lim[3] = max(lim[1], pts[:, 0].max() + pad), max(lim[3], pts[:, 1].max() + pad)
+    radius = np.atleast_1d(scenario.world().radius) if hasattr(scenario, "world") else None
+    if radius is None or not np.any(radius > 0):
+        return None
+    return EllipseCollection(2 * radius, 2 * radius, np.zeros_like(radius), units="xy",
+                             offsets=np.zeros((len(radius), 2)), offset_transform=ax.transData,
+                             facecolors="none", linewidths=0.8)
+
+
 class _Scene:
     """The figure and its artists; :meth:`draw` renders one frame to an RGBA array.
 
@@ -170,8 +206,11 @@ class _Scene:
         span = max(float(np.ptp(xs)), float(np.ptp(ys)), 1e-3)
         self.size = min(0.025 * span, 0.45 * _spacing(self.ref[0][0], self.ref[1][0]))
         pad = 0.05 * span + self.size
-        ax.set_xlim(float(xs.min()) - pad, float(xs.max()) + pad)
-        ax.set_ylim(float(ys.min()) - pad, float(ys.max()) + pad)
+        lim = [float(xs.min()) - pad, float(xs.max()) + pad, float(ys.min()) - pad,
+               float(ys.max()) + pad]
+        self.world = _world(ax, scen, lim)  # obstacles, arena (static), bodies (per frame)
+        ax.set_xlim(lim[0], lim[1])
+        ax.set_ylim(lim[2], lim[3])
         ax.set_aspect("equal", adjustable="box")
         colors = _colors(n)
         self.groups = _groups(n)
@@ -190,7 +229,10 @@ class _Scene:
                                      else "none", linestyles="--", linewidths=0.8)
         self.bodies = PathCollection([], facecolors=colors, edgecolors="k" if few else "none",
                                      linewidths=0.6)
-        for art in (self.ghost_trails, self.trails, self.ghosts, self.bodies):
+        if self.world is not None:
+            self.world.set_edgecolor(colors if n <= GROUPS else _colors(n))
+        for art in (self.ghost_trails, self.trails, self.ghosts, self.bodies,
+                    *(() if self.world is None else (self.world,))):
             ax.add_collection(art)
             art.set_animated(True)  # drawn per frame over the saved background
         step = float(times[1] - times[0]) if len(times) > 1 else 1.0
@@ -324,6 +366,9 @@ class _Scene:
         self._move(self.bodies, triangles(*now_a, self.size))
         number = f"{tf:>{self.field}.{self.decimals}f}"
         draw(self.ghosts)
+        if self.world is not None:
+            self.world.set_offsets(np.stack([now_a[0], now_a[1]], -1))
+            draw(self.world)
         draw(self.bodies)
         if not self._paste_label(number):
             self.label.set_text(self._label_text(number))

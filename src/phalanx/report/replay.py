@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-__all__ = ["replay_data", "replay_json", "PALETTE", "MAX_FRAMES", "MAX_ROBOTS",
+__all__ = ["replay_data", "replay_json", "world_data", "PALETTE", "MAX_FRAMES", "MAX_ROBOTS",
            "SAMPLE_BUDGET"]
 
 #: At most this many frames, robots, and frames x robots in the replay.
@@ -76,7 +76,33 @@ def replay_data(result, *, max_frames: int = MAX_FRAMES, max_robots: int = MAX_R
         out["leader"] = {"x": _list(result.leader["x"][frames], dec),
                          "y": _list(result.leader["y"][frames], dec),
                          "th": _list(result.leader["theta"][frames], 3)}
+    out["world"] = world_data(getattr(result, "scenario", None), robots, dec)
     return out
+
+
+def world_data(scenario, robots=None, decimals: int = 6) -> dict | None:
+    """The scenario's world for drawing (docs/safety.md), m: ``circles`` [[x, y, radius]],
+    ``polygons`` [[[x, y], ...]], ``arena`` [x_min, x_max, y_min, y_max] or None, and
+    ``radius``, the body radius of each drawn robot (``robots``: their indices; all if
+    None), or None where every body is a point.  None without a scenario or a world."""
+    if scenario is None:
+        return None
+    circles, polygons = [], []
+    for obs in getattr(scenario, "obstacles", ()) or ():
+        if hasattr(obs, "center"):
+            circles.append(_list([*obs.center, obs.radius], decimals))
+        else:
+            polygons.append([_list(p, decimals) for p in np.asarray(obs.array, float)])
+    arena = getattr(scenario, "arena", None)
+    box = None if arena is None else _list([*arena.x, *arena.y], decimals)
+    radius = None
+    if hasattr(scenario, "world"):
+        r = np.atleast_1d(np.asarray(scenario.world().radius, dtype=float))
+        if r.size and np.any(r > 0):
+            radius = _list(r if robots is None else r[np.asarray(robots, int)], decimals)
+    if not circles and not polygons and box is None and radius is None:
+        return None
+    return {"circles": circles, "polygons": polygons, "arena": box, "radius": radius}
 
 
 def replay_json(data: dict) -> str:

@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .barriers import Rows, barrier_rows
-from .qp import TOL, redundant, solve_small, solve_sparse
+from .qp import TOL, redundant, solve_active, solve_small
 
 __all__ = ["FilterOutput", "SafetyFilter", "limit_rows"]
 
@@ -179,7 +179,7 @@ class SafetyFilter:
                                  h=np.concatenate([rows.h, np.full(n * len(extra_k), np.inf)]),
                                  kind=np.concatenate([rows.kind,
                                                       np.full(n * len(extra_k), 2)]))
-        u, status = solve_sparse(u0, self._weights(n), rows, lo, hi, warm=self._warm)
+        u, status = solve_active(u0, self._weights(n), rows, lo, hi, warm=self._warm)
         infeasible = np.zeros(n, bool)
         if status != "solved":  # fall back to each robot's own exact QP (documented)
             dec = self._decentralized(u0, rows, la, lb, v_max, omega_max, h_min)

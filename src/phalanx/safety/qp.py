@@ -9,18 +9,31 @@ point ahead: ``|pdot - pdot_nom|^2 = (u - u0)^T W (u - u0)`` with ``W = diag(1, 
   feasible one of fewest cost among the unconstrained point, the projections on each row's
   line and the intersections of each two lines.  Rows that hold over the whole box of the
   robot's limits can never be active and are dropped first, which keeps the enumeration small.
+  Robots whose optimum has one active row (most) leave before the pairs are enumerated.
 * :func:`solve_sparse` solves the centralized QP over all robots with OSQP (extra
   ``[safety]``) on sparse matrices, with warm starts, polished to high accuracy.
+* :func:`solve_active` solves the same QP exactly but only over the robots that need it: it
+  starts from the robots whose rows the nominal commands violate, fixes every other robot at
+  its nominal command, and adds the robots across any coupling row that comes out active,
+  until none does; then the KKT conditions of the whole QP hold (the others' rows hold and
+  carry no multiplier), so the answer is the whole QP's (it is unique: strictly convex).
+  Restricted QPs of a few robots are solved exactly as least-distance programs
+  (:func:`solve_ldp`, non-negative least squares), larger ones with OSQP.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["solve_small", "solve_sparse", "redundant", "TOL"]
+__all__ = ["solve_small", "solve_sparse", "solve_active", "solve_ldp", "redundant", "TOL",
+           "LDP_ROBOTS"]
 
 #: Feasibility tolerance of a row, relative to max(1, |b|, |a| |u|).
 TOL = 1e-9
+
+#: Restricted QPs of at most this many robots are solved densely and exactly by
+#: :func:`solve_ldp`; larger ones with OSQP.
+LDP_ROBOTS = 40
 
 
 def redundant(a, b, lo, hi):
@@ -36,7 +49,43 @@ def solve_small(u0, w, a, b, valid):
 
     u0 (R, 2), w (R, 2) positive weights, a (R, K, 2), b (R, K), valid (R, K) bools.
     Returns ``(u (R, 2), feasible (R,))``; where infeasible, u is the candidate of least
-    largest violation (the documented fallback)."""
+    largest violation (the documented fallback).
+
+    Early exit: the projection of u0 on the half-plane of a row it violates is the optimum
+    of the program with that row alone; where it satisfies every row it is the optimum
+    (the unique one).  Only the robots with no such projection go through the enumeration
+    of pairs of rows."""
+    r_count, k_count = b.shape
+    if k_count < 2 or r_count == 0:
+        return _enumerate(u0, w, a, b, valid)
+    sq = np.sqrt(w)
+    g = np.where(valid[..., None], a / sq[:, None, :], 0.0)
+    c = np.where(valid, b - np.einsum("rkj,rj->rk", a, u0), 1.0)
+    n2 = np.einsum("rkj,rkj->rk", g, g)
+    violated = valid & (c < 0) & (n2 > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = g * (c / np.where(n2 > 0, n2, 1.0))[..., None]  # (R, K, 2) projections
+    viol = np.einsum("rck,rjk->rcj", z, g) - c[:, None, :]  # (R, K, K)
+    scale = 1.0 + np.abs(c)[:, None, :] + np.sqrt(n2)[:, None, :] * np.linalg.norm(
+        z, axis=-1)[..., None]
+    ok = violated & np.all(~valid[:, None, :] | (viol <= TOL * scale), -1)
+    done = np.any(ok, -1) | ~np.any(violated, -1)
+    u = np.empty_like(u0, dtype=float)
+    feasible = np.ones(r_count, bool)
+    pick = np.argmax(ok, -1)  # any feasible one is the optimum
+    zs = z[np.arange(r_count), pick]
+    one = done & np.any(ok, -1)
+    u[one] = u0[one] + zs[one] / sq[one]
+    safe = done & ~one  # no row violated: u0 itself
+    u[safe] = u0[safe]
+    rest = ~done
+    if rest.any():
+        u[rest], feasible[rest] = _enumerate(u0[rest], w[rest], a[rest], b[rest], valid[rest])
+    return u, feasible
+
+
+def _enumerate(u0, w, a, b, valid):
+    """:func:`solve_small` by enumeration of all candidates (no early exit)."""
     r_count, k_count = b.shape
     sq = np.sqrt(w)
     g = a / sq[:, None, :]  # rows in z = sqrt(w) (u - u0)
@@ -76,12 +125,15 @@ def solve_small(u0, w, a, b, valid):
     return u0 + zs / sq, feasible
 
 
-def solve_sparse(u0, w, rows, lo, hi, warm=None, eps=1e-9):
+def solve_sparse(u0, w, rows, lo, hi, warm=None, eps=1e-9, duals=False):
     """The centralized QP: ``min sum (u - u0)^T diag(w) (u - u0)`` over all robots' u
     (u0, w, lo, hi shaped (N, 2)) s.t. the pair and single rows of ``rows`` (a
     :class:`~phalanx.safety.barriers.Rows`, plus any extra single rows it carries) and the
     box [lo, hi].  Solved with OSQP on sparse matrices, warm-started from ``warm`` ((N, 2))
-    and polished.  Returns ``(u (N, 2), status)``, status "solved" or OSQP's word."""
+    and polished.  Returns ``(u (N, 2), status)``, status "solved" or OSQP's word; with
+    ``duals``, ``(u, status, y, polished)``, y the multipliers of the pair rows then the
+    single rows (>= 0 where a row is active; None if OSQP gave none) and whether OSQP's
+    polishing succeeded (then u is the exact solution of the identified active set)."""
     try:
         import osqp
     except ImportError as exc:
@@ -110,7 +162,10 @@ def solve_sparse(u0, w, rows, lo, hi, warm=None, eps=1e-9):
                           shape=(n_pair + n_single + nv, nv))
     upper = np.concatenate([rows.b_pair, rows.b, hi.ravel()])
     lower = np.concatenate([np.full(n_pair + n_single, -np.inf), lo.ravel()])
-    prob = osqp.OSQP()
+    try:  # the builtin algebra named: else OSQP tries to import cuda and mkl on every call
+        prob = osqp.OSQP(algebra="builtin")
+    except TypeError:  # OSQP < 1.0
+        prob = osqp.OSQP()
     prob.setup(p_mat, q, a_mat, lower, upper, verbose=False, eps_abs=eps, eps_rel=eps,
                polishing=True, max_iter=20000, warm_starting=True)
     if warm is not None:
@@ -118,7 +173,148 @@ def solve_sparse(u0, w, rows, lo, hi, warm=None, eps=1e-9):
     res = prob.solve(raise_error=False)
     status = str(res.info.status).lower()
     x = res.x if res.x is not None else None
+    y = None if res.y is None else np.asarray(res.y)[:n_pair + n_single]
+    polished = int(getattr(res.info, "status_polish", 0)) == 1
     if x is None or not np.all(np.isfinite(x)):
-        return u0.copy(), status
-    return x.reshape(n, 2), "solved" if "solved" in status and "inaccurate" not in status \
-        else status
+        return (u0.copy(), status, None, False) if duals else (u0.copy(), status)
+    word = "solved" if "solved" in status and "inaccurate" not in status else status
+    return (x.reshape(n, 2), word, y, polished) if duals else (x.reshape(n, 2), word)
+
+
+def _sub_rows(rows, u0, inside):
+    """The rows of the QP over the robots ``inside`` (bools (N,)), the others fixed at u0:
+    pairs within become local pair rows, pairs across become single rows of the robot
+    inside.  Returns the local Rows and, for the rows across: the index of the outside robot,
+    and which single rows (from ``n_single0`` on) they are."""
+    from .barriers import Rows
+
+    loc = np.cumsum(inside) - 1
+    ii, jj = inside[rows.i], inside[rows.j]
+    both, only_i, only_j = ii & jj, ii & ~jj, ~ii & jj
+    own = inside[rows.k]
+    b_i = rows.b_pair[only_i] - np.sum(rows.a_j[only_i] * u0[rows.j[only_i]], -1)
+    b_j = rows.b_pair[only_j] - np.sum(rows.a_i[only_j] * u0[rows.i[only_j]], -1)
+    k = np.concatenate([loc[rows.k[own]], loc[rows.i[only_i]], loc[rows.j[only_j]]])
+    a = np.concatenate([rows.a[own], rows.a_i[only_i], rows.a_j[only_j]])
+    b = np.concatenate([rows.b[own], b_i, b_j])
+    outside = np.concatenate([rows.j[only_i], rows.i[only_j]])
+    zeros = np.zeros(len(k))
+    sub = Rows(loc[rows.i[both]], loc[rows.j[both]], rows.a_i[both], rows.a_j[both],
+               rows.b_pair[both], rows.h_pair[both], k, a, b, zeros, zeros.astype(int))
+    return sub, outside, int(own.sum())
+
+
+def solve_active(u0, w, rows, lo, hi, warm=None, eps=1e-9, max_rounds=30, fast_eps=1e-4):
+    """The centralized QP of :func:`solve_sparse`, solved only over the robots that need it
+    (see the module's docstring); the others keep ``u0`` bit for bit.  A restricted QP that
+    is infeasible (the fixed robots hem it in) grows by every robot across its rows.  Each
+    restricted QP is first solved to ``fast_eps`` and kept only if OSQP's polishing
+    succeeded (then it is exact on its active set); else it is solved again to ``eps``.
+    Falls back to :func:`solve_sparse` over all robots after ``max_rounds`` rounds.
+    Returns ``(u (N, 2), status)``."""
+    n = len(u0)
+    viol_pair = np.sum(rows.a_i * u0[rows.i], -1) + np.sum(rows.a_j * u0[rows.j], -1) \
+        > rows.b_pair
+    inside = np.zeros(n, bool)
+    inside[rows.i[viol_pair]] = True
+    inside[rows.j[viol_pair]] = True
+    inside[rows.k[np.sum(rows.a * u0[rows.k], -1) > rows.b]] = True
+    inside |= np.any((u0 < lo) | (u0 > hi), -1)
+    if not inside.any():
+        return u0.copy(), "solved"
+    warm = None if warm is None or np.shape(warm) != np.shape(u0) else np.asarray(warm)
+    for _ in range(max_rounds):
+        sub, outside, start = _sub_rows(rows, u0, inside)
+        args = (u0[inside], w[inside], sub, lo[inside], hi[inside])
+        status = y = None
+        if int(inside.sum()) <= LDP_ROBOTS:
+            u_in, status = solve_ldp(*args)
+        if status not in ("solved", "primal infeasible"):
+            start_at = None if warm is None else warm[inside]
+            u_in, status, y, polished = solve_sparse(*args, warm=start_at, eps=fast_eps,
+                                                     duals=True)
+            if status == "solved" and not polished and fast_eps > eps:
+                u_in, status, y, polished = solve_sparse(*args, warm=u_in, eps=eps,
+                                                         duals=True)
+        if status != "solved":
+            if "infeasible" not in status:
+                break
+            grow = outside[~inside[outside]]
+            if not len(grow):
+                break
+            inside[grow] = True
+            continue
+        across = slice(start, None)
+        lhs = np.sum(sub.a[across] * u_in[sub.k[across]], -1)
+        b = sub.b[across]
+        tight = lhs >= b - 1e-6 * (1.0 + np.abs(b))
+        if y is not None:
+            tight |= y[len(sub.i) + start:] > 1e-9
+        grow = outside[tight]
+        grow = grow[~inside[grow]]
+        if not len(grow):
+            u = u0.copy()
+            u[inside] = u_in
+            return u, "solved"
+        inside[grow] = True
+    return solve_sparse(u0, w, rows, lo, hi, warm=warm, eps=eps)
+
+
+def solve_ldp(u0, w, rows, lo, hi):
+    """The QP of :func:`solve_sparse` for a few robots, exactly, as a least-distance program
+    (Lawson and Hanson, "Solving least squares problems", 1974, ch. 23): in
+    ``z = sqrt(w) (u - u0)`` it is ``min |z|^2`` s.t. ``G z <= c``, whose solution comes from
+    the non-negative least squares ``min |E l - f|``, ``l >= 0``, ``E = -[G^T; c^T]``,
+    ``f = (0, .., 0, 1)``: ``z = -r[:-1] / r[-1]`` with ``r = E l - f`` (r = 0: infeasible).
+    Dense; for small problems.  Returns ``(u (N, 2), status)``: "solved", "primal
+    infeasible" or "inaccurate" (rows violated beyond :data:`TOL` by rounding)."""
+    from scipy.optimize import nnls
+
+    if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):  # rows that hold over the box
+        mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)  # can never be active: dropped
+        worst = (np.sum(rows.a_i * mid[rows.i] + np.abs(rows.a_i) * half[rows.i], -1)
+                 + np.sum(rows.a_j * mid[rows.j] + np.abs(rows.a_j) * half[rows.j], -1))
+        keep_p = worst > rows.b_pair
+        keep_s = ~redundant(rows.a, rows.b, lo[rows.k], hi[rows.k])
+        rows = rows._replace(i=rows.i[keep_p], j=rows.j[keep_p], a_i=rows.a_i[keep_p],
+                             a_j=rows.a_j[keep_p], b_pair=rows.b_pair[keep_p],
+                             k=rows.k[keep_s], a=rows.a[keep_s], b=rows.b[keep_s])
+    n = len(u0)
+    nv = 2 * n
+    n_pair, n_single = len(rows.i), len(rows.k)
+    lo_f, hi_f = lo.ravel(), hi.ravel()
+    box_hi, box_lo = np.flatnonzero(np.isfinite(hi_f)), np.flatnonzero(np.isfinite(lo_f))
+    m = n_pair + n_single + len(box_hi) + len(box_lo)
+    g = np.zeros((m, nv))
+    r_pair = np.arange(n_pair)
+    g[r_pair, 2 * rows.i], g[r_pair, 2 * rows.i + 1] = rows.a_i[:, 0], rows.a_i[:, 1]
+    g[r_pair, 2 * rows.j], g[r_pair, 2 * rows.j + 1] = rows.a_j[:, 0], rows.a_j[:, 1]
+    r_single = n_pair + np.arange(n_single)
+    g[r_single, 2 * rows.k], g[r_single, 2 * rows.k + 1] = rows.a[:, 0], rows.a[:, 1]
+    r_hi = n_pair + n_single + np.arange(len(box_hi))
+    r_lo = r_hi[-1] + 1 + np.arange(len(box_lo)) if len(box_hi) else \
+        n_pair + n_single + np.arange(len(box_lo))
+    g[r_hi, box_hi] = 1.0
+    g[r_lo, box_lo] = -1.0
+    b = np.concatenate([rows.b_pair, rows.b, hi_f[box_hi], -lo_f[box_lo]])
+    u0f = u0.ravel()
+    c = b - g @ u0f
+    if np.all(c >= 0):
+        return u0.copy(), "solved"
+    sq = np.sqrt(w.ravel())
+    gz = g / sq
+    e = -np.vstack([gz.T, c[None, :]])
+    f = np.zeros(nv + 1)
+    f[-1] = 1.0
+    try:
+        lam, _ = nnls(e, f, maxiter=50 * max(m, 1))
+    except RuntimeError:  # older scipy: too many iterations
+        return u0.copy(), "inaccurate"
+    r = e @ lam - f
+    if not abs(r[-1]) > 1e-12:
+        return u0.copy(), "primal infeasible"
+    u = u0f + (-r[:-1] / r[-1]) / sq
+    viol = g @ u - b
+    scale = 1.0 + np.abs(b) + np.abs(g) @ np.abs(u)
+    status = "solved" if np.all(viol <= TOL * scale) else "inaccurate"
+    return u.reshape(n, 2), status
