@@ -6,6 +6,7 @@ Run by hand (not part of the tests); the default run takes about 2 minutes:
     python benchmarks/bench.py --memory     # + peak memory of 1e5 robots x 1e4 steps (~5 min)
     python benchmarks/bench.py --profile    # + what the numba kernel's time goes to
     python benchmarks/bench.py --json FILE  # also save the raw numbers
+    python benchmarks/bench.py --safety     # + the safety filter (benchmarks/bench_safety.py)
 
 What it measures, all in the same run:
 
@@ -532,6 +533,9 @@ def main() -> None:
     ap.add_argument("--profile", action="store_true", help="also profile the numba kernel")
     ap.add_argument("--engines", default="numpy,numba")
     ap.add_argument("--json", metavar="FILE", help="save the raw numbers as JSON")
+    ap.add_argument("--safety", action="store_true",
+                    help="also the safety filter's cost per step at N = 10..1e4 and the "
+                    "engine's throughput with it (benchmarks/bench_safety.py)")
     args = ap.parse_args()
     engines = [e for e in args.engines.split(",") if e]
     t_start = time.perf_counter()
@@ -565,6 +569,16 @@ def main() -> None:
         with open(args.json, "w") as fh:
             json.dump({"machine": info, "rows": rows, "step": step, "paper": paper,
                        "memory": memory, "profile": profile}, fh, indent=1)
+    if args.safety:
+        import importlib.util
+        from pathlib import Path
+
+        spec = importlib.util.spec_from_file_location(
+            "bench_safety", Path(__file__).with_name("bench_safety.py"))
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        print("\nsafety filter:", flush=True)
+        module.main([])
 
 
 if __name__ == "__main__":

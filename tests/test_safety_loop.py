@@ -158,3 +158,29 @@ def test_batches_refuse_the_filter():
     s = parse_scenario(SWAP.format(safety='[safety]\nmethod = "cbf"\n'), file="swap.toml")
     with pytest.raises(ValueError, match="not a batch"):
         phalanx.simulate_batch(s, gains={"k_theta": np.array([1.0, 2.0])})
+
+
+def test_the_diffdrive_plants_wheel_limits_are_rows_of_the_qp():
+    from phalanx.simulation import LoopParams
+
+    text = SWAP.format(safety='[safety]\nmethod = "cbf"\nlookahead = 0.03\n') + (
+        '\n[model]\ntype = "diffdrive"\nwheel_radius = 0.02\naxle_length = 0.1\n'
+        'wheel_speed_max = 10.0\n')
+    s = parse_scenario(text, file="swap-dd.toml")
+    axle, radius, speed = LoopParams.from_scenario(s).safety.filter.wheel
+    np.testing.assert_array_equal(axle, [0.1, 0.1])
+    np.testing.assert_array_equal(radius * speed, [0.2, 0.2])  # top wheel rim speed, m/s
+    r = phalanx.simulate(s)
+    # every commanded (v, omega) keeps both wheels within their limit: |v +- omega L/2| <= r w
+    rim = np.maximum(np.abs(r["v"] + 0.05 * r["omega"]), np.abs(r["v"] - 0.05 * r["omega"]))
+    assert rim.max() <= 0.2 + 1e-6
+    assert _distance(r).min() >= 0.2 - 1e-2
+
+
+def test_markers_draw_bodies_at_their_radius():
+    from phalanx.io.markers import body_length, body_size
+
+    s = parse_scenario(SWAP.format(safety=""), file="swap.toml")
+    assert body_size(s, [0.0, 1.0], [0.0, 0.0]) == pytest.approx(0.2)  # 2 x radius 0.1
+    plain = phalanx.load_scenario("paper")  # no radius: the start spacing decides
+    assert body_size(plain, [0.0, 0.3], [0.0, 0.0]) == body_length([0.0, 0.3], [0.0, 0.0])

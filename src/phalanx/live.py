@@ -56,6 +56,7 @@ class LiveView:
         self.leader = leader
         self.pairs = links(scenario, self.names, leader)
         self.obstacles = () if scenario is None else tuple(scenario.obstacles)
+        self.scenario = scenario
         self.length = None
         self.context = fox.Context()
         self.subscribed = threading.Event()  # set at a viewer's first subscription
@@ -108,7 +109,7 @@ class LiveView:
         (N, 3) rows (x, y, theta), commands ``v``, ``omega`` (N,), optionally ``virtual``
         (N, 3), ``error`` (e_x, e_y, e_theta), each (N,), ``V`` (N,), ``leader`` (x, y,
         theta).  Robots with a NaN pose are left out of the pose topics."""
-        from .io.markers import body_length, marker_arrays
+        from .io.markers import body_size, marker_arrays
         from .io.mcap import (
             _ENCAPSULATION,
             _float64,
@@ -163,7 +164,7 @@ class LiveView:
             self.ch["tf"].log(_ENCAPSULATION + _tf(fr, one, frames)[0].tobytes(), log_time=ns)
         if ok.all() and vir is not None and np.all(np.isfinite(vir)):
             if self.length is None:
-                self.length = body_length(poses[:, 0], poses[:, 1])
+                self.length = body_size(self.scenario, poses[:, 0], poses[:, 1])
             pairs = [p for p in self.pairs if p[0] >= 0 or lead is not None]
             arr = marker_arrays(fr, one, [tuple(poses[i:i + 1].T) for i in range(n)],
                                 [tuple(vir[i:i + 1].T) for i in range(n)], lead, pairs,

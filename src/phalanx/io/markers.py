@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["marker_arrays", "links", "body_length", "COLORS"]
+__all__ = ["marker_arrays", "links", "body_length", "body_size", "COLORS"]
 
 #: Robot colours (r, g, b), cycled: matplotlib's tab10.
 COLORS = ((0.122, 0.467, 0.706), (1.0, 0.498, 0.055), (0.173, 0.627, 0.173),
@@ -103,6 +103,17 @@ def _marker(lay, frame, key, ns, mid, mtype, color, scale=(1.0, 1.0, 1.0), *, po
     lay.string("")  # mesh_file: filename, data
     lay.num(_U4, value=0)
     lay.num(_U1, value=0)  # mesh_use_embedded_materials
+
+
+def body_size(scenario, x0, y0) -> float:
+    """Triangle length (m): the robots' body diameter where the scenario gives body radii
+    (``radius``, docs/safety.md), else :func:`body_length` of the start poses."""
+    world = getattr(scenario, "world", None)
+    if world is not None:
+        radius = np.asarray(world().radius, dtype=float)
+        if radius.size and radius.max() > 0:
+            return float(2.0 * radius.max())
+    return body_length(x0, y0)
 
 
 def marker_arrays(frame, stamp, robots, virtual, leader, link_pairs, obstacles=(),

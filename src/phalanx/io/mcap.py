@@ -330,7 +330,7 @@ def write_mcap(result, path, *, frame_id: str = "world", start_ns: int = 0,
     streams.append(("/tf_static", "tf2_msgs/msg/TFMessage",
                     _ENCAPSULATION + _tf(frame_id, first, starts).tobytes()))
     if markers:
-        from .markers import body_length, links, marker_arrays
+        from .markers import body_size, links, marker_arrays
 
         n = len(result.names)
         has_lead = any(f == "virtual_leader" for f, _ in frames)
@@ -340,7 +340,7 @@ def write_mcap(result, path, *, frame_id: str = "world", start_ns: int = 0,
         streams.append(("/markers", "visualization_msgs/msg/MarkerArray", marker_arrays(
             frame_id, stamp, [frames[2 * i][1] for i in range(n)],
             [frames[2 * i + 1][1] for i in range(n)], lead_pose, pairs, obstacles,
-            body_length(d["x"][0], d["y"][0]))))
+            body_size(result.scenario, d["x"][0], d["y"][0]))))
 
     count = 0
     with atomic_file(path) as tmp:

@@ -11,8 +11,19 @@ __all__ = ["build_filter", "wheel_limits", "LoopFilter"]
 
 
 def wheel_limits(scenario):
-    """(axle length m, wheel radius m, wheel speed limit rad/s), each (N,), when every robot
-    has a robot profile (:mod:`phalanx.profiles`), else None."""
+    """(axle length m, wheel radius m, wheel speed limit rad/s), each (N,): those of the
+    differential-drive plant (``[model] type = "diffdrive"`` or ``"mujoco"``) where the
+    scenario has one, else of the robots' profiles (:mod:`phalanx.profiles`) where every robot
+    has one, else None (no wheel rows)."""
+    n = scenario.n_robots
+    model = getattr(scenario, "model", None)
+    if model is not None and model.type in ("diffdrive", "mujoco"):
+        plant = model.build()
+        keys = ("axle_length", "wheel_radius", "wheel_speed_max")
+        if all(hasattr(plant, k) for k in keys):
+            out = tuple(np.broadcast_to(np.asarray(getattr(plant, k), dtype=float), (n,)).copy()
+                        for k in keys)
+            return out if np.all(np.isfinite(out[2])) else None
     profiles = [getattr(r, "profile", None) for r in scenario.robots]
     if not profiles or any(p is None for p in profiles):
         return None
