@@ -8,7 +8,6 @@ and an mpmath evaluation of the exact curvature formula."""
 from __future__ import annotations
 
 import re
-import time
 from pathlib import Path
 
 import mpmath
@@ -415,13 +414,25 @@ def test_virtual_robots_beyond_the_limits_are_reported():
 
 @pytest.mark.parametrize("name", ["paper", "wedge-lemniscate", "passage", "ring-loop",
                                   "convoy-reverse", "grid-1000"])
-def test_built_in_scenarios_do_not_warn_and_are_checked_fast(name):
+def test_built_in_scenarios_do_not_warn_and_the_check_is_bounded(name, monkeypatch):
+    # The work is bounded, not timed (timings live in benchmarks/bench_checks.py): the
+    # virtual robots are evaluated at most MAX_ENTRIES robot-samples, plus the leader's 64
+    # fastest turns for every robot.
+    from phalanx.diagnostics import MAX_ENTRIES
+    from phalanx.feedback import LoopParams
+
+    evaluated = []
+    real = LoopParams.virtual
+
+    def counting(self, lead, t, phi, *args, **kwargs):
+        vr = real(self, lead, t, phi, *args, **kwargs)
+        evaluated.append(np.broadcast_shapes(np.shape(vr.v_f), np.shape(t))[0] * self.n)
+        return vr
+
+    monkeypatch.setattr(LoopParams, "virtual", counting)
     s = load_scenario(name)
-    start = time.perf_counter()
-    lines = reference_warnings(s)
-    elapsed = time.perf_counter() - start
-    assert lines == []
-    assert elapsed < 1.0  # about 0.1 s at most on an idle core
+    assert reference_warnings(s) == []
+    assert 0 < sum(evaluated) <= MAX_ENTRIES + 64 * s.n_robots
 
 
 @pytest.mark.parametrize("path", sorted((ROOT / "examples").glob("*.toml")),
