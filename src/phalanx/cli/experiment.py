@@ -58,45 +58,43 @@ def register(sub) -> None:
     saf.set_defaults(func=cmd_safety)
 
 
-def cmd_robustness(args) -> int:
+def _experiment(args, name: str, what: str, estimate, run, brief, files: str,
+                quick_hint: str) -> int:
+    """Run one experiment as the CLI does: refuse a bad --out first, say how long it will
+    take, run with progress, print the short answer, name the files."""
     from ..atomic import check_replaceable
-    from ..experiment import CASES, MODES, estimate_seconds, format_brief, run_experiment
 
-    out = Path(args.out) if args.out else Path("out") / "robustness"
+    out = Path(args.out) if args.out else Path("out") / name
     check_replaceable(out)  # refuse before estimating and running
     if not args.quiet:
-        seconds = estimate_seconds(args.quick)
-        print(f"robustness: {len(CASES) * len(MODES)} runs and {len(CASES)} figures, about "
-              f"{_duration(seconds)} here" + ("" if args.quick else " (--quick: seconds)"),
-              flush=True)
-    out, rows = run_experiment(out, quick=args.quick,
-                               progress=False if args.no_progress else None)
+        print(f"{name}: {what}, about {_duration(estimate(args.quick))} here"
+              + ("" if args.quick else f" (--quick: {quick_hint})"), flush=True)
+    out, rows = run(out, quick=args.quick, progress=False if args.no_progress else None)
     if not args.quiet:
-        print(format_brief(rows))
-        print("the full tables: robustness.md and robustness.csv; a figure per case")
+        print(brief(rows))
+        print(files)
         print(f"wrote {out}")
     return 0
+
+
+def cmd_robustness(args) -> int:
+    from ..experiment import CASES, MODES, estimate_seconds, format_brief, run_experiment
+
+    return _experiment(args, "robustness",
+                       f"{len(CASES) * len(MODES)} runs and {len(CASES)} figures",
+                       estimate_seconds, run_experiment, format_brief,
+                       "the full tables: robustness.md and robustness.csv; a figure per case",
+                       "seconds")
 
 
 def cmd_safety(args) -> int:
-    from ..atomic import check_replaceable
     from ..experiment.safety import estimate_safety_seconds, run_safety_experiment, safety_brief
     from ..experiment.safety_cases import FILTERS, SAFETY_CASES
 
-    out = Path(args.out) if args.out else Path("out") / "safety"
-    check_replaceable(out)  # refuse before estimating and running
-    if not args.quiet:
-        seconds = estimate_safety_seconds(args.quick)
-        print(f"safety: {len(SAFETY_CASES) * len(FILTERS)} runs and figures, about "
-              f"{_duration(seconds)} here" + ("" if args.quick else " (--quick: less)"),
-              flush=True)
-    out, rows = run_safety_experiment(out, quick=args.quick,
-                                      progress=False if args.no_progress else None)
-    if not args.quiet:
-        print(safety_brief(rows))
-        print("the full table: safety.md and safety.csv; a paths figure per run")
-        print(f"wrote {out}")
-    return 0
+    return _experiment(args, "safety", f"{len(SAFETY_CASES) * len(FILTERS)} runs and figures",
+                       estimate_safety_seconds, run_safety_experiment, safety_brief,
+                       "the full table: safety.md and safety.csv; a paths figure per run",
+                       "less")
 
 
 def _duration(seconds: float) -> str:
