@@ -102,6 +102,16 @@ def _first(t, bad_any) -> tuple[int, float | None]:
     return count, (float(t[int(np.argmax(bad_any))]) if count else None)
 
 
+def _check(name: str, t, bad, reason) -> Check:
+    """A check over ``bad`` (T, N): the samples where any robot fails, the first time, and
+    ``reason(count, first, k, i)`` for the first failing sample k and robot i."""
+    count, first = _first(t, bad.any(axis=1))
+    if not count:
+        return Check(name, 0, None, "")
+    k = int(np.argmax(bad.any(axis=1)))
+    return Check(name, count, first, reason(count, first, k, int(np.argmax(bad[k]))))
+
+
 def _robot_arrays(scenario, n):
     from .scenarios import Limits
 
@@ -140,28 +150,18 @@ def deploy_check(result, *, arena=None) -> DeployReport:
     checks = []
 
     over = (np.abs(v) > v_max * (1 + RTOL)) | (np.abs(w) > w_max * (1 + RTOL))
-    count, first = _first(t, over.any(axis=1))
-    reason = ""
-    if count:
-        k = int(np.argmax(over.any(axis=1)))
-        i = int(np.argmax(over[k]))
-        reason = (f"{count} samples with a command beyond the robot's limits, first at "
-                  f"t = {first:.3f} s ({names[i]}: v = {v[k, i]:.3g} m/s, omega = "
-                  f"{w[k, i]:.3g} rad/s; limits {v_max[i]:.3g} m/s, {w_max[i]:.3g} rad/s)")
-    checks.append(Check("limits", count, first, reason))
+    checks.append(_check("limits", t, over, lambda c, f, k, i: (
+        f"{c} samples with a command beyond the robot's limits, first at t = {f:.3f} s "
+        f"({names[i]}: v = {v[k, i]:.3g} m/s, omega = {w[k, i]:.3g} rad/s; limits "
+        f"{v_max[i]:.3g} m/s, {w_max[i]:.3g} rad/s)")))
 
     with np.errstate(invalid="ignore"):
         half = 0.5 * axle * w
         wheel = np.maximum(np.abs(v + half), np.abs(v - half)) / wheel_r  # NaN: no profile
         bad = wheel > wheel_max * (1 + RTOL)
-    count, first = _first(t, bad.any(axis=1))
-    reason = ""
-    if count:
-        k = int(np.argmax(bad.any(axis=1)))
-        i = int(np.argmax(bad[k]))
-        reason = (f"{count} samples with a wheel beyond its limit, first at t = {first:.3f} s "
-                  f"({names[i]}: {wheel[k, i]:.3g} rad/s > {wheel_max[i]:.3g} rad/s)")
-    checks.append(Check("wheels", count, first, reason))
+    checks.append(_check("wheels", t, bad, lambda c, f, k, i: (
+        f"{c} samples with a wheel beyond its limit, first at t = {f:.3f} s "
+        f"({names[i]}: {wheel[k, i]:.3g} rad/s > {wheel_max[i]:.3g} rad/s)")))
 
     checks.append(_collisions(t, x, y, radius, names))
 
@@ -174,15 +174,10 @@ def deploy_check(result, *, arena=None) -> DeployReport:
     if arena is not None:
         x0, y0, aw, ah = (float(a) for a in arena)
         out = (x < x0) | (x > x0 + aw) | (y < y0) | (y > y0 + ah)
-        count, first = _first(t, out.any(axis=1))
-        reason = ""
-        if count:
-            k = int(np.argmax(out.any(axis=1)))
-            i = int(np.argmax(out[k]))
-            reason = (f"{count} samples with a robot outside the arena, first at t = "
-                      f"{first:.3f} s ({names[i]} at ({x[k, i]:.3f}, {y[k, i]:.3f}) m; arena "
-                      f"x {x0:g}..{x0 + aw:g} m, y {y0:g}..{y0 + ah:g} m)")
-        checks.append(Check("arena", count, first, reason))
+        checks.append(_check("arena", t, out, lambda c, f, k, i: (
+            f"{c} samples with a robot outside the arena, first at t = {f:.3f} s "
+            f"({names[i]} at ({x[k, i]:.3f}, {y[k, i]:.3f}) m; arena x {x0:g}..{x0 + aw:g} m, "
+            f"y {y0:g}..{y0 + ah:g} m)")))
         arena = (x0, y0, aw, ah)
     else:
         checks.append(Check("arena", 0, None, "not checked (no arena)"))
