@@ -49,11 +49,15 @@ class LoopFilter:
 
     def __init__(self, world, params, wheel=None):
         self.filter = SafetyFilter(world, params, wheel)
-        self.params = params
         self._stall = None  # per robot: time stalled so far (s)
         self._resolve = None  # per robot: time left of the right-hand swerve (s)
         self._t = None
         self._episodes = []  # [robots, start, end or None]
+
+    @property
+    def params(self):
+        """The filter's :class:`~phalanx.safety.world.SafetyParams`."""
+        return self.filter.params
 
     def _right_hand(self, theta, v, omega, turning):
         """Rotate the nominal velocity of the point ahead to the right where ``turning``."""
